@@ -1,0 +1,212 @@
+"""Compiles a scene and a robot into one MuJoCo model.
+
+The robot's MJCF is the root of the model, so its bodies keep their Menagerie names and its base
+is the world frame (the base frame of DESIGN.md). Added to it: the table (top face at z = 0), the
+nine ArUco marker cards, the scene's objects (static bodies named after the objects), lights
+without shadows (cheaper, and shadows spoil marker detection), the wrist camera with its housing
+and an IK site in OpenCV axes, and one free camera that can be moved anywhere for renders from
+arbitrary poses (fixed baseline views, the oracle's look-ahead).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import mujoco
+import numpy as np
+
+from apvlm.camera import opencv_to_mujoco
+from apvlm.geometry import euler_xyz_to_matrix, make_transform, matrix_to_quat, quat_to_matrix
+from apvlm.markers import MarkerLayout, card_size, marker_image
+from apvlm.world.sim.placement import Placement
+from apvlm.world.sim.robots import CameraConfig, RobotSpec
+
+__all__ = ["BuiltModel", "build_model", "WRIST_CAMERA", "FREE_CAMERA", "WRIST_SITE"]
+
+WRIST_CAMERA = "wrist_cam"
+WRIST_SITE = "wrist_cam_cv"
+FREE_CAMERA = "free_cam"
+OBJECT_PREFIX = "obj/"
+
+_TABLE_HALF = (0.75, 0.6, 0.02)  # table top half sizes [m]
+_TABLE_CENTRE = (0.0, 0.3)
+_GEOM_TYPES = {
+    "box": mujoco.mjtGeom.mjGEOM_BOX,
+    "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+    "sphere": mujoco.mjtGeom.mjGEOM_SPHERE,
+    "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+    "ellipsoid": mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+}
+
+
+@dataclass(frozen=True)
+class BuiltModel:
+    """A compiled model and the indices the world needs.
+
+    Attributes:
+        model: The compiled model.
+        object_bodies: Object name -> body id.
+        robot_bodies: Body ids of the arm (including the camera housing's body).
+        qpos_ids: qpos addresses of the arm joints, in :attr:`RobotSpec.joints` order.
+        fixed_qpos: qpos address -> value for the joints held still.
+    """
+
+    model: mujoco.MjModel
+    object_bodies: dict[str, int]
+    robot_bodies: frozenset[int]
+    qpos_ids: np.ndarray
+    fixed_qpos: dict[int, float]
+
+
+def _flange_in_body(spec: mujoco.MjSpec, robot: RobotSpec) -> np.ndarray:
+    """T_body_flange (4, 4) of the robot's flange in its flange body."""
+    if robot.flange_site is None:
+        return np.eye(4)
+    site = spec.site(robot.flange_site)
+    return make_transform(quat_to_matrix(site.quat), site.pos)
+
+
+def _add_markers(spec: mujoco.MjSpec, layout: MarkerLayout) -> None:
+    half = 0.5 * card_size(layout)
+    for marker in layout.markers:
+        name = f"aruco_{marker.id}"
+        _, png = cv2.imencode(".png", marker_image(layout, marker.id))
+        spec.assets[f"{name}.png"] = png.tobytes()
+        spec.add_texture(name=name, type=mujoco.mjtTexture.mjTEXTURE_2D, file=f"{name}.png")
+        material = spec.add_material(name=name, specular=0.0, shininess=0.0)
+        material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = name
+        # A plane geom maps a 2D texture once over its extent, top edge towards its +y, as ArUco's frame.
+        T = marker.T_base_marker @ make_transform(np.eye(3), [0.0, 0.0, 0.0005])
+        spec.worldbody.add_geom(
+            name=name,
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[half, half, 0.001],
+            pos=T[:3, 3],
+            quat=matrix_to_quat(T[:3, :3]),
+            material=name,
+            contype=0,
+            conaffinity=0,
+        )
+
+
+def _add_objects(spec: mujoco.MjSpec, placement: Placement) -> None:
+    for placed in placement.objects:
+        shape = placed.shape
+        body = spec.worldbody.add_body(
+            name=OBJECT_PREFIX + placed.spec.name,
+            pos=placed.T_base_obj[:3, 3],
+            quat=matrix_to_quat(placed.T_base_obj[:3, :3]),
+        )
+        rgba = placed.spec.rgba or shape.rgba
+        material = spec.add_material(name=f"mat_{placed.spec.name}", specular=shape.specular, shininess=0.5)
+        for k, part in enumerate(shape.parts):
+            size = list(part.size) + [0.0] * (3 - len(part.size))
+            body.add_geom(
+                name=f"{placed.spec.name}/{k}",
+                type=_GEOM_TYPES[part.type],
+                size=size,
+                pos=part.pos,
+                quat=matrix_to_quat(part.R),
+                material=material.name,
+                rgba=list(part.rgba or rgba),  # a geom's own rgba overrides its material's
+            )
+
+
+def _add_environment(spec: mujoco.MjSpec) -> None:
+    spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
+    spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
+    spec.visual.headlight.specular = [0.05, 0.05, 0.05]
+    for light in list(spec.lights):
+        spec.delete(light)
+    for direction in ([0.3, 0.4, -1.0], [-0.4, -0.2, -1.0]):
+        spec.worldbody.add_light(
+            type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL,
+            dir=direction,
+            pos=[0.0, 0.0, 2.0],
+            diffuse=[0.3, 0.3, 0.3],
+            specular=[0.1, 0.1, 0.1],
+            castshadow=False,
+        )
+    spec.add_material(name="table", rgba=[0.78, 0.70, 0.58, 1.0], specular=0.1)
+    spec.worldbody.add_geom(
+        name="table",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=list(_TABLE_HALF),
+        pos=[_TABLE_CENTRE[0], _TABLE_CENTRE[1], -_TABLE_HALF[2]],
+        material="table",
+    )
+    spec.add_material(name="floor", rgba=[0.35, 0.36, 0.38, 1.0])
+    spec.worldbody.add_geom(
+        name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[3.0, 3.0, 0.1], pos=[0.0, 0.0, -0.75], material="floor"
+    )
+
+
+def _add_wrist_camera(spec: mujoco.MjSpec, robot: RobotSpec, camera: CameraConfig) -> None:
+    body = spec.body(robot.flange_body)
+    T_flange_cam = make_transform(euler_xyz_to_matrix(np.deg2rad(camera.mount_euler_deg)), camera.mount_pos)
+    T_body_cam = _flange_in_body(spec, robot) @ T_flange_cam
+    R = T_body_cam[:3, :3]
+    body.add_site(name=WRIST_SITE, pos=T_body_cam[:3, 3], quat=matrix_to_quat(R), size=[0.005, 0.005, 0.005],
+                  group=4)
+    body.add_camera(
+        name=WRIST_CAMERA, pos=T_body_cam[:3, 3], quat=matrix_to_quat(opencv_to_mujoco(R)), fovy=camera.fovy_deg
+    )
+    hx, hy, hz = camera.housing
+    T_body_housing = T_body_cam @ make_transform(np.eye(3), [0.0, 0.0, -hz - 0.001])
+    body.add_geom(
+        name="camera_housing",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx, hy, hz],
+        pos=T_body_housing[:3, 3],
+        quat=matrix_to_quat(R),
+        rgba=[0.15, 0.15, 0.17, 1.0],
+        mass=0.072,
+    )
+
+
+def build_model(
+    robot_mjcf: Path, robot: RobotSpec, placement: Placement, *, camera: CameraConfig, markers: MarkerLayout
+) -> BuiltModel:
+    """Compile the robot, table, markers, objects and cameras into one model.
+
+    Args:
+        robot_mjcf: The robot's MJCF file (see :func:`apvlm.world.sim.models.resolve_model`).
+        robot: The robot's spec.
+        placement: The posed objects of one trial.
+        camera: The wrist camera, with ``mount_pos`` filled in.
+        markers: The marker layout printed on the table.
+    """
+    spec = mujoco.MjSpec.from_file(str(robot_mjcf))
+    spec.modelname = f"apvlm_{robot.name}"
+    spec.visual.global_.offwidth = max(camera.width, 640)
+    spec.visual.global_.offheight = max(camera.height, 480)
+    spec.visual.quality.shadowsize = 0
+    _add_environment(spec)
+    _add_markers(spec, markers)
+    _add_objects(spec, placement)
+    _add_wrist_camera(spec, robot, camera)
+    spec.worldbody.add_camera(name=FREE_CAMERA, pos=[0.0, 0.0, 1.0], fovy=camera.fovy_deg)
+    spec.add_exclude(bodyname1="world", bodyname2=robot.base_body)
+    model = spec.compile()
+
+    object_bodies = {
+        p.spec.name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_PREFIX + p.spec.name)
+        for p in placement.objects
+    }
+    base_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, robot.base_body)
+    robot_bodies = frozenset(
+        b for b in range(model.nbody) if b == base_id or _is_descendant(model, b, base_id)
+    )
+    qpos_ids = np.array([model.jnt_qposadr[model.joint(j).id] for j in robot.joints])
+    fixed = {int(model.jnt_qposadr[model.joint(j).id]): v for j, v in robot.fixed_qpos.items()}
+    return BuiltModel(model, object_bodies, robot_bodies, qpos_ids, fixed)
+
+
+def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
+    while body > 0:
+        if body == ancestor:
+            return True
+        body = int(model.body_parentid[body])
+    return False

@@ -1,0 +1,261 @@
+"""Motion of the simulated arm: IK for a camera-pose target, collision checks, joint paths.
+
+mink is a local solver, so :class:`MotionPlanner` tries several seeds (the current
+configuration, the home configuration, then seeded random configurations) and accepts a
+solution only when the camera reaches the target within tolerance. Paths are tried in order: the
+straight line in joint space to that solution and the camera's straight line in Cartesian space
+(tracked by IK from the current configuration), the one with the shorter camera path winning;
+then the joint-space path through the home configuration. Each is sampled finely and checked for contacts of the arm (camera housing
+included) with the table and the objects, and for self-contacts. Nothing is executed here: the
+planner only says what would happen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mink
+import mujoco
+import numpy as np
+
+from apvlm.geometry import make_transform, matrix_to_quat, path_length, rotation_angle
+from apvlm.world.sim.builder import BuiltModel, WRIST_SITE
+
+__all__ = ["IKResult", "Plan", "MotionPlanner"]
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of an IK solve.
+
+    Attributes:
+        ok: The target was reached within tolerance by a collision-free configuration.
+        q: (nq,) best configuration found (reached or not).
+        position_error: Camera position error [m] of ``q``.
+        orientation_error: Camera orientation error [rad] of ``q``.
+        reason: Why it failed (``unreachable``, ``collision: <geoms>``), ``None`` when ok.
+    """
+
+    ok: bool
+    q: np.ndarray
+    position_error: float
+    orientation_error: float
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A checked joint path to a camera target, or why there is none.
+
+    Attributes:
+        ok: The path exists and is collision-free.
+        q_path: (N, nq) configurations from the current one to the goal; empty when not ok.
+        reason: ``None`` when ok, else ``unreachable``, ``collision at goal: ...``,
+            ``collision on path: ...``.
+        ik: The IK result behind the plan.
+    """
+
+    ok: bool
+    q_path: np.ndarray
+    reason: str | None
+    ik: IKResult
+
+
+class MotionPlanner:
+    """IK and path checks on one compiled model.
+
+    Args:
+        built: The compiled model and its indices.
+        position_tolerance: Accepted camera position error [m].
+        orientation_tolerance: Accepted camera orientation error [rad].
+        seeds: Number of random seeds tried after the current and home configurations.
+        max_iterations: IK iterations per seed.
+        path_step: Largest joint change between two checked path samples [rad].
+    """
+
+    def __init__(
+        self,
+        built: BuiltModel,
+        *,
+        position_tolerance: float = 5e-4,
+        orientation_tolerance: float = np.deg2rad(0.25),
+        seeds: int = 8,
+        max_iterations: int = 150,
+        path_step: float = 0.02,
+    ) -> None:
+        self.built = built
+        self.model = built.model
+        self.position_tolerance = position_tolerance
+        self.orientation_tolerance = orientation_tolerance
+        self.seeds = seeds
+        self.max_iterations = max_iterations
+        self.path_step = path_step
+        self._data = mujoco.MjData(self.model)
+        self._site = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, WRIST_SITE)
+        self._configuration = mink.Configuration(self.model)
+        self._task = mink.FrameTask(WRIST_SITE, "site", position_cost=1.0, orientation_cost=0.3, lm_damping=1e-3)
+        self._posture = mink.PostureTask(self.model, cost=1e-3)
+        self._limits = [mink.ConfigurationLimit(self.model)]
+        lo = self.model.jnt_range[:, 0]
+        hi = self.model.jnt_range[:, 1]
+        self._joint_lo = np.array([lo[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
+        self._joint_hi = np.array([hi[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
+        self.home_q = self.model.key_qpos[0].copy() if self.model.nkey else np.zeros(self.model.nq)
+        self._apply_fixed(self.home_q)
+
+    # -- kinematics ---------------------------------------------------------------------------
+
+    def _apply_fixed(self, q: np.ndarray) -> np.ndarray:
+        for adr, value in self.built.fixed_qpos.items():
+            q[adr] = value
+        return q
+
+    def camera_pose(self, q: np.ndarray) -> np.ndarray:
+        """T_base_cam (4, 4), OpenCV axes, at configuration ``q``."""
+        self._data.qpos[:] = q
+        mujoco.mj_kinematics(self.model, self._data)
+        return make_transform(self._data.site_xmat[self._site].reshape(3, 3), self._data.site_xpos[self._site])
+
+    def contacts(self, q: np.ndarray) -> list[str]:
+        """Penetrating contacts of the arm at ``q``, as ``"geom1|geom2"`` names."""
+        self._data.qpos[:] = q
+        mujoco.mj_kinematics(self.model, self._data)
+        mujoco.mj_collision(self.model, self._data)
+        robot = self.built.robot_bodies
+        hits = []
+        for contact in self._data.contact[: self._data.ncon]:
+            if contact.dist >= 0.0:
+                continue
+            b1 = int(self.model.geom_bodyid[contact.geom1])
+            b2 = int(self.model.geom_bodyid[contact.geom2])
+            if b1 in robot or b2 in robot:
+                hits.append(f"{self._geom_name(contact.geom1)}|{self._geom_name(contact.geom2)}")
+        return hits
+
+    def _geom_name(self, geom: int) -> str:
+        name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, geom)
+        if name:
+            return name
+        body = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, int(self.model.geom_bodyid[geom]))
+        return f"{body}#geom{geom}"
+
+    def within_limits(self, q: np.ndarray) -> bool:
+        """True when every arm joint of ``q`` is inside its range."""
+        arm = q[self.built.qpos_ids]
+        return bool(np.all(arm >= self._joint_lo - 1e-9) and np.all(arm <= self._joint_hi + 1e-9))
+
+    # -- IK -------------------------------------------------------------------------------------
+
+    def _errors(self, q: np.ndarray, T_target: np.ndarray) -> tuple[float, float]:
+        T = self.camera_pose(q)
+        return float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])), rotation_angle(T[:3, :3], T_target[:3, :3])
+
+    def _solve_from(self, seed: np.ndarray, T_target: np.ndarray, *, iterations: int | None = None) -> np.ndarray:
+        self._configuration.update(seed.copy())
+        self._task.set_target(mink.SE3.from_rotation_and_translation(
+            mink.SO3(matrix_to_quat(T_target[:3, :3])), T_target[:3, 3]))
+        self._posture.set_target(seed)
+        dt = 0.2
+        for _ in range(iterations or self.max_iterations):
+            velocity = mink.solve_ik(
+                self._configuration, [self._task, self._posture], dt, "daqp", damping=1e-4, limits=self._limits
+            )
+            self._configuration.integrate_inplace(velocity, dt)
+            q = self._configuration.q
+            pe, oe = self._errors(q, T_target)
+            if pe < 0.2 * self.position_tolerance and oe < 0.2 * self.orientation_tolerance:
+                break
+        return self._apply_fixed(self._configuration.q.copy())
+
+    def solve(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> IKResult:
+        """A collision-free configuration putting the camera at ``T_base_cam``, or why not.
+
+        Among the seeds that reach the target, the one closest to ``q_start`` in joint space wins.
+        Random seeds come from ``rng`` (a fixed default keeps results repeatable).
+        """
+        rng = rng if rng is not None else np.random.default_rng(0)
+        seeds = [q_start.copy(), self.home_q.copy()]
+        for _ in range(self.seeds):
+            q = self.home_q.copy()
+            q[self.built.qpos_ids] = rng.uniform(self._joint_lo, self._joint_hi)
+            seeds.append(q)
+        best: IKResult | None = None
+        reached: list[IKResult] = []
+        for seed in seeds:
+            q = self._solve_from(seed, T_base_cam)
+            pe, oe = self._errors(q, T_base_cam)
+            ok = pe <= self.position_tolerance and oe <= self.orientation_tolerance and self.within_limits(q)
+            if ok:
+                hits = self.contacts(q)
+                result = IKResult(not hits, q, pe, oe, None if not hits else "collision: " + ", ".join(hits[:3]))
+                reached.append(result)
+                if result.ok and len([r for r in reached if r.ok]) >= 2:
+                    break
+            elif best is None or pe + 0.1 * oe < best.position_error + 0.1 * best.orientation_error:
+                best = IKResult(False, q, pe, oe, "unreachable")
+        free = [r for r in reached if r.ok]
+        if free:
+            return min(free, key=lambda r: float(np.linalg.norm(r.q - q_start)))
+        if reached:
+            return reached[0]
+        assert best is not None
+        return best
+
+    # -- paths ----------------------------------------------------------------------------------
+
+    def _segment(self, q0: np.ndarray, q1: np.ndarray) -> np.ndarray:
+        steps = max(1, int(np.ceil(np.max(np.abs(q1 - q0)) / self.path_step)))
+        return q0 + np.linspace(0.0, 1.0, steps + 1)[:, None] * (q1 - q0)
+
+    def _first_collision(self, path: np.ndarray) -> list[str]:
+        for q in path:
+            hits = self.contacts(q)
+            if hits:
+                return hits
+        return []
+
+    def plan(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> Plan:
+        """Check that the camera can go from ``q_start`` to ``T_base_cam``; the path if so."""
+        ik = self.solve(T_base_cam, q_start=q_start, rng=rng)
+        if not ik.ok:
+            reason = ik.reason if ik.reason == "unreachable" else f"{ik.reason.replace('collision', 'collision at goal')}"
+            return Plan(False, np.empty((0, self.model.nq)), reason, ik)
+        direct = self._segment(q_start, ik.q)
+        hits = self._first_collision(direct)
+        cartesian = self._cartesian_path(q_start, T_base_cam)
+        candidates = [p for p in ([] if hits else [direct]) + [cartesian] if p is not None]
+        candidates = [p for p in candidates if p is direct or not self._first_collision(p)]
+        if candidates:  # the shorter camera path wins: the joint line can swing the camera far
+            best = min(candidates, key=self._camera_travel)
+            return Plan(True, best, None, ik)
+        via_home = np.vstack([self._segment(q_start, self.home_q), self._segment(self.home_q, ik.q)[1:]])
+        if not self._first_collision(via_home):
+            return Plan(True, via_home, None, ik)
+        return Plan(False, np.empty((0, self.model.nq)), "collision on path: " + ", ".join(hits[:3]), ik)
+
+    def _camera_travel(self, path: np.ndarray) -> float:
+        return path_length(np.array([self.camera_pose(q)[:3, 3] for q in path]))
+
+    def _cartesian_path(self, q_start: np.ndarray, T_goal: np.ndarray) -> np.ndarray | None:
+        """Joint path tracking the camera's straight line (and slerp) to ``T_goal``; None if lost."""
+        T_start = self.camera_pose(q_start)
+        distance = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
+        angle = rotation_angle(T_start[:3, :3], T_goal[:3, :3])
+        n = max(2, int(np.ceil(max(distance / 0.01, angle / np.deg2rad(2.0)))))
+        q_start_rot = mink.SO3.from_matrix(T_start[:3, :3])
+        delta = (q_start_rot.inverse() @ mink.SO3.from_matrix(T_goal[:3, :3])).log()
+        path = [q_start]
+        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
+            R = (q_start_rot @ mink.SO3.exp(s * delta)).as_matrix()
+            T = make_transform(R, (1 - s) * T_start[:3, 3] + s * T_goal[:3, 3])
+            q = self._solve_from(path[-1], T, iterations=20 if s < 1.0 else self.max_iterations)
+            pe, oe = self._errors(q, T)
+            if pe > 10 * self.position_tolerance or oe > 10 * self.orientation_tolerance or not self.within_limits(q):
+                return None
+            if np.max(np.abs(q - path[-1])) > 0.3:  # a jump: IK switched branches mid-way
+                return None
+            path.append(q)
+        pe, oe = self._errors(path[-1], T_goal)
+        if pe > self.position_tolerance or oe > self.orientation_tolerance:
+            return None
+        return np.vstack([self._segment(a, b)[:-1] for a, b in zip(path[:-1], path[1:])] + [path[-1][None]])

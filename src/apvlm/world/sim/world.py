@@ -1,0 +1,213 @@
+"""The simulated world: one scene, one arm with a wrist camera, and the simulator's ground truth.
+
+The arm is moved kinematically along checked joint paths (no dynamics: the paper's robots move
+between viewpoints and stop before each image). Every episode starts with the camera at the home
+view, position (-0.1, 0.3, 0.8) looking straight down, as in the paper.
+
+Ground truth, for metrics and the oracle: the pixel count of each object in segmentation renders
+and the scene's goal view. A target counts as *identifiable* from a view when at least
+``answerable_fraction`` of the image's pixels (0.5 %, 1536 px at 640 x 480) show it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from apvlm.camera import Intrinsics
+from apvlm.errors import ConfigError
+from apvlm.geometry import look_down_rotation, make_transform, path_length
+from apvlm.markers import MarkerLayout, default_layout
+from apvlm.scene import Scene
+from apvlm.world.base import Motion, Observation
+from apvlm.world.sim.builder import BuiltModel, build_model
+from apvlm.world.sim.models import resolve_model
+from apvlm.world.sim.motion import MotionPlanner, Plan
+from apvlm.world.sim.placement import Placement, place_scene
+from apvlm.world.sim.render import SceneRenderer
+from apvlm.world.sim.robots import CameraConfig, robot_spec, with_mount
+
+__all__ = ["HOME_POSITION", "WorkspaceBounds", "SimWorld", "home_pose"]
+
+HOME_POSITION = (-0.1, 0.3, 0.8)
+
+
+def home_pose(position: tuple[float, float, float] = HOME_POSITION) -> np.ndarray:
+    """T_base_cam (4, 4) of the home view: at ``position`` [m], looking straight down."""
+    return make_transform(look_down_rotation(), position)
+
+
+@dataclass(frozen=True)
+class WorkspaceBounds:
+    """The box [m, base frame] the camera is allowed in; targets outside are refused."""
+
+    lo: tuple[float, float, float] = (-0.75, -0.3, 0.03)
+    hi: tuple[float, float, float] = (0.75, 0.95, 1.0)
+
+    def contains(self, point: np.ndarray) -> bool:
+        return bool(np.all(point >= np.asarray(self.lo)) and np.all(point <= np.asarray(self.hi)))
+
+
+class SimWorld:
+    """A MuJoCo world for one trial of one scene.
+
+    Args:
+        scene: The validated scene.
+        robot: ``"panda"`` or ``"ur5e"``.
+        seed: Trial seed for the scene's jitter (and IK restarts); ``None`` gives the nominal layout.
+        camera: The wrist camera configuration.
+        markers: The marker layout on the table.
+        robot_mjcf: A user's own MJCF for the robot (default: the packaged Menagerie model).
+        answerable_fraction: Fraction of the image the target must cover to be identifiable.
+        bounds: Where the camera may go.
+        home_position: Camera position of the home view [m].
+    """
+
+    def __init__(
+        self,
+        scene: Scene,
+        robot: str = "panda",
+        *,
+        seed: int | None = None,
+        camera: CameraConfig = CameraConfig(),
+        markers: MarkerLayout | None = None,
+        robot_mjcf: str | None = None,
+        answerable_fraction: float = 0.005,
+        bounds: WorkspaceBounds = WorkspaceBounds(),
+        home_position: tuple[float, float, float] = HOME_POSITION,
+    ) -> None:
+        if not 0.0 < answerable_fraction < 1.0:
+            raise ConfigError(f"answerable_fraction must lie in (0, 1), got {answerable_fraction}")
+        self.scene = scene
+        self.robot = robot_spec(robot)
+        self.seed = seed
+        self.camera = with_mount(camera, self.robot)
+        self.markers = markers if markers is not None else default_layout()
+        self.answerable_fraction = answerable_fraction
+        self.bounds = bounds
+        self.intrinsics = Intrinsics.from_fovy(width=camera.width, height=camera.height, fovy_deg=camera.fovy_deg)
+        self._rng = np.random.default_rng(seed)
+        self.placement: Placement = place_scene(scene, np.random.default_rng(seed) if seed is not None else None)
+        self.built: BuiltModel = build_model(
+            resolve_model(robot, mjcf=robot_mjcf), self.robot, self.placement, camera=self.camera, markers=self.markers
+        )
+        self.model = self.built.model
+        self.data = mujoco.MjData(self.model)
+        self.planner = MotionPlanner(self.built)
+        self.renderer = SceneRenderer(self.model, width=camera.width, height=camera.height)
+        self.T_base_home = home_pose(home_position)
+        home = self.planner.solve(self.T_base_home, q_start=self.planner.home_q, rng=self._rng)
+        if not home.ok:
+            raise ConfigError(
+                f"the home view {home_position} is not reachable by {robot} ({home.reason}); "
+                "check the camera mount and the home position"
+            )
+        self.planner.home_q = home.q
+        self._set_q(home.q)
+
+    # -- state ----------------------------------------------------------------------------------
+
+    def _set_q(self, q: np.ndarray) -> None:
+        self.data.qpos[:] = q
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Current joint configuration (nq,) [rad]."""
+        return self.data.qpos.copy()
+
+    @property
+    def T_base_cam(self) -> np.ndarray:
+        """Current camera pose (4, 4), OpenCV axes."""
+        return self.planner.camera_pose(self.data.qpos)
+
+    @property
+    def T_base_goal(self) -> np.ndarray | None:
+        """The scene's goal view for this trial (4, 4), OpenCV axes."""
+        return self.placement.T_base_goal
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self) -> "SimWorld":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- sensing --------------------------------------------------------------------------------
+
+    def observe(self, *, depth: bool = True) -> Observation:
+        """RGB (and depth) from the wrist camera at the current configuration."""
+        return Observation(
+            rgb=self.renderer.rgb(self.data),
+            depth=self.renderer.depth(self.data) if depth else None,
+            T_base_cam=self.T_base_cam,
+            intrinsics=self.intrinsics,
+            q=self.q,
+        )
+
+    def render_view(self, T_base_cam: np.ndarray, *, depth: bool = False) -> Observation:
+        """What a free camera with the wrist camera's intrinsics sees from ``T_base_cam``.
+
+        For fixed baseline cameras and look-ahead; the arm does not move (and may be in view).
+        """
+        return Observation(
+            rgb=self.renderer.rgb(self.data, T_base_cam),
+            depth=self.renderer.depth(self.data, T_base_cam) if depth else None,
+            T_base_cam=np.array(T_base_cam, dtype=float),
+            intrinsics=self.intrinsics,
+            q=self.q,
+        )
+
+    def visible_pixels(self, T_base_cam: np.ndarray | None = None) -> dict[str, int]:
+        """Pixels showing each object, from the wrist camera or from ``T_base_cam``."""
+        bodies = self.renderer.body_ids(self.data, T_base_cam)
+        counts = np.bincount(bodies[bodies >= 0].ravel(), minlength=self.model.nbody)
+        return {name: int(counts[body]) for name, body in self.built.object_bodies.items()}
+
+    @property
+    def answerable_pixels(self) -> int:
+        """Pixels the target must cover to count as identifiable."""
+        return int(np.ceil(self.answerable_fraction * self.intrinsics.width * self.intrinsics.height))
+
+    def target_pixels(self, T_base_cam: np.ndarray | None = None) -> int:
+        """Pixels showing the scene's target object."""
+        return self.visible_pixels(T_base_cam)[self.scene.target.name]
+
+    def target_identifiable(self, T_base_cam: np.ndarray | None = None) -> bool:
+        """Ground truth: the target covers at least :attr:`answerable_pixels` from this view."""
+        return self.target_pixels(T_base_cam) >= self.answerable_pixels
+
+    # -- motion ---------------------------------------------------------------------------------
+
+    def plan_camera(self, T_base_cam: np.ndarray) -> Plan:
+        """Plan without moving: IK, limits and collisions along the path."""
+        return self.planner.plan(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=self._rng)
+
+    def move_camera(self, T_base_cam: np.ndarray) -> Motion:
+        """Move the camera to ``T_base_cam`` when it is inside the bounds, reachable and collision-free."""
+        T_base_cam = np.asarray(T_base_cam, dtype=float)
+        position = T_base_cam[:3, 3]
+        if not self.bounds.contains(position):
+            return self._refused(f"outside workspace: camera position {np.round(position, 3).tolist()} m")
+        plan = self.plan_camera(T_base_cam)
+        if not plan.ok:
+            return self._refused(plan.reason)
+        return self._execute(plan.q_path)
+
+    def go_home(self) -> Motion:
+        """Move the camera back to the home view."""
+        return self.move_camera(self.T_base_home)
+
+    def _refused(self, reason: str | None) -> Motion:
+        return Motion(False, reason, np.empty((0, 3)), 0.0, 0.0)
+
+    def _execute(self, q_path: np.ndarray) -> Motion:
+        cam = np.array([self.planner.camera_pose(q)[:3, 3] for q in q_path])
+        arm = q_path[:, self.built.qpos_ids]
+        duration = float(np.abs(np.diff(arm, axis=0)).max(axis=1).sum() / self.robot.max_joint_speed)
+        self._set_q(q_path[-1])
+        return Motion(True, None, cam, path_length(cam), duration)
