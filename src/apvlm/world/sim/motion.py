@@ -68,7 +68,8 @@ class MotionPlanner:
         built: The compiled model and its indices.
         position_tolerance: Accepted camera position error [m].
         orientation_tolerance: Accepted camera orientation error [rad].
-        seeds: Number of random seeds tried after the current and home configurations.
+        seeds: Random seeds tried after the current and home configurations; three times as many
+            when the pose was reached but only by colliding configurations.
         max_iterations: IK iterations per seed.
         path_step: Largest joint change between two checked path samples [rad].
     """
@@ -117,7 +118,7 @@ class MotionPlanner:
         return make_transform(self._data.site_xmat[self._site].reshape(3, 3), self._data.site_xpos[self._site])
 
     def contacts(self, q: np.ndarray) -> list[str]:
-        """Penetrating contacts of the arm at ``q``, as ``"geom1|geom2"`` names."""
+        """Penetrating contacts of the arm at ``q``, as distinct ``"part1|part2"`` names."""
         self._data.qpos[:] = q
         mujoco.mj_kinematics(self.model, self._data)
         mujoco.mj_collision(self.model, self._data)
@@ -129,15 +130,17 @@ class MotionPlanner:
             b1 = int(self.model.geom_bodyid[contact.geom1])
             b2 = int(self.model.geom_bodyid[contact.geom2])
             if b1 in robot or b2 in robot:
-                hits.append(f"{self._geom_name(contact.geom1)}|{self._geom_name(contact.geom2)}")
+                pair = f"{self._geom_name(contact.geom1)}|{self._geom_name(contact.geom2)}"
+                if pair not in hits:
+                    hits.append(pair)
         return hits
 
     def _geom_name(self, geom: int) -> str:
+        """A readable name for a geom: the object (``tin``), ``table``, or the robot body it belongs to."""
         name = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_GEOM, geom)
         if name:
-            return name
-        body = mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, int(self.model.geom_bodyid[geom]))
-        return f"{body}#geom{geom}"
+            return name.split("/")[0]
+        return mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_BODY, int(self.model.geom_bodyid[geom]))
 
     def within_limits(self, q: np.ndarray) -> bool:
         """True when every arm joint of ``q`` is inside its range."""
@@ -174,20 +177,22 @@ class MotionPlanner:
         Random seeds come from ``rng`` (a fixed default keeps results repeatable).
         """
         rng = rng if rng is not None else np.random.default_rng(0)
-        seeds = [q_start.copy(), self.home_q.copy()]
-        for _ in range(self.seeds):
-            q = self.home_q.copy()
-            q[self.built.qpos_ids] = rng.uniform(self._joint_lo, self._joint_hi)
-            seeds.append(q)
         best: IKResult | None = None
         reached: list[IKResult] = []
-        for seed in seeds:
+        for k in range(2 + 3 * self.seeds):
+            if k >= 2 + self.seeds and not reached:
+                break  # no seed reached the pose at all: unreachable, stop early
+            if k < 2:
+                seed = (q_start if k == 0 else self.home_q).copy()
+            else:  # random restarts; more of them when only colliding solutions were found
+                seed = self.home_q.copy()
+                seed[self.built.qpos_ids] = rng.uniform(self._joint_lo, self._joint_hi)
             q = self._solve_from(seed, T_base_cam)
             pe, oe = self._errors(q, T_base_cam)
             ok = pe <= self.position_tolerance and oe <= self.orientation_tolerance and self.within_limits(q)
             if ok:
                 hits = self.contacts(q)
-                result = IKResult(not hits, q, pe, oe, None if not hits else "collision: " + ", ".join(hits[:3]))
+                result = IKResult(not hits, q, pe, oe, None if not hits else "collision: " + ", ".join(hits[:6]))
                 reached.append(result)
                 if result.ok and len([r for r in reached if r.ok]) >= 2:
                     break
@@ -231,7 +236,7 @@ class MotionPlanner:
         via_home = np.vstack([self._segment(q_start, self.home_q), self._segment(self.home_q, ik.q)[1:]])
         if not self._first_collision(via_home):
             return Plan(True, via_home, None, ik)
-        return Plan(False, np.empty((0, self.model.nq)), "collision on path: " + ", ".join(hits[:3]), ik)
+        return Plan(False, np.empty((0, self.model.nq)), "collision on path: " + ", ".join(hits[:6]), ik)
 
     def _camera_travel(self, path: np.ndarray) -> float:
         return path_length(np.array([self.camera_pose(q)[:3, 3] for q in path]))

@@ -88,7 +88,7 @@ class SimWorld:
         self.answerable_fraction = answerable_fraction
         self.bounds = bounds
         self.intrinsics = Intrinsics.from_fovy(width=camera.width, height=camera.height, fovy_deg=camera.fovy_deg)
-        self._rng = np.random.default_rng(seed)
+        self._rng = np.random.default_rng(0 if seed is None else seed)  # IK restarts, repeatable
         self.placement: Placement = place_scene(scene, np.random.default_rng(seed) if seed is not None else None)
         self.built: BuiltModel = build_model(
             resolve_model(robot, mjcf=robot_mjcf), self.robot, self.placement, camera=self.camera, markers=self.markers

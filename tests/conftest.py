@@ -1,0 +1,24 @@
+"""Shared fixtures: simulated worlds are built once per test module (building one takes ~0.5 s)."""
+
+from __future__ import annotations
+
+import pytest
+
+from apvlm.scene import load_scene
+from apvlm.world.sim.world import SimWorld
+
+
+@pytest.fixture(scope="module")
+def world_factory():
+    """Build (and cache) SimWorlds by (scene, robot, seed) for one test module."""
+    cache: dict[tuple, SimWorld] = {}
+
+    def make(scene: str, robot: str = "panda", seed: int | None = None) -> SimWorld:
+        key = (scene, robot, seed)
+        if key not in cache:
+            cache[key] = SimWorld(load_scene(scene), robot, seed=seed)
+        return cache[key]
+
+    yield make
+    for world in cache.values():
+        world.close()
