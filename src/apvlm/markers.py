@@ -7,6 +7,11 @@ right edge, y towards its top edge, z out of the marker. The default layout has 
 markers (DICT_4X4_50, ids 0-8) lying flat on the table with their top edge towards base +y, on a
 3 x 3 lattice over the workspace footprint; id 0 lies at the workspace origin (-0.3, 0.1, 0) and
 is the grid's reference marker, as in the paper.
+
+Detection (:func:`detect_markers`: ArUco detector with subpixel corners, one IPPE_SQUARE pose
+per marker) and fusion (:func:`estimate_camera_pose`: a consensus over the per-marker
+hypotheses scored by corner reprojection, refined over all inlier corners) recover
+``T_cam_base`` from one image. :func:`load_layout` reads a real table's layout from TOML or JSON.
 """
 
 from __future__ import annotations
@@ -380,6 +385,8 @@ def estimate_camera_pose(
     prior_T_cam_base: np.ndarray | None = None,
     prior_tolerance_m: float = 0.10,
     prior_tolerance_deg: float = 15.0,
+    prior_sigma: tuple[float, float] | None = None,
+    corner_sigma_px: float = 0.5,
 ) -> CameraPoseEstimate | None:
     """Fuse per-marker poses into one robust ``T_cam_base``.
 
@@ -412,6 +419,13 @@ def estimate_camera_pose(
             resolves the single-marker IPPE ambiguity.
         prior_tolerance_m: Camera position tolerance of the prior [m].
         prior_tolerance_deg: Camera orientation tolerance of the prior [deg].
+        prior_sigma: (position [m], orientation [deg]) standard deviation of the prior, or None.
+            When given with a prior, the final fit is a weighted least squares of the corners'
+            reprojection and the prior, so a single small marker (whose tilt is poorly
+            observed: ~1.5 deg for a 40 px marker) leans on the kinematics, while several
+            markers outweigh it. Use the hand-eye calibration's accuracy, e.g. (0.01, 1.0).
+        corner_sigma_px: Standard deviation of a detected corner [px], weighing the corners
+            against ``prior_sigma``.
 
     Returns:
         The estimate, or None when no detected marker is in the layout or every hypothesis
@@ -451,7 +465,14 @@ def estimate_camera_pose(
 
     T_cam_base, inliers = best_T, best_support
     for _ in range(4):
-        T_cam_base = _refine(T_cam_base, inliers, corners_base, intrinsics)
+        if prior_T_cam_base is not None and prior_sigma is not None:
+            T_cam_base = _refine_with_prior(
+                T_cam_base, inliers, corners_base, intrinsics,
+                prior=prior_T_cam_base, sigma_m=prior_sigma[0], sigma_rad=np.deg2rad(prior_sigma[1]),
+                sigma_px=corner_sigma_px,
+            )
+        else:
+            T_cam_base = _refine(T_cam_base, inliers, corners_base, intrinsics)
         tight = supporters(T_cam_base, inlier_px, inlier_fraction)
         if {d.id for d in tight} == {d.id for d in inliers} or not tight:
             break
@@ -504,3 +525,50 @@ def _refine(
         points_cam0, image_points, intrinsics.K, intrinsics.distortion, np.zeros((3, 1)), np.zeros((3, 1))
     )
     return _transform_from_rvec(rvec, tvec) @ T_cam_base
+
+
+def _refine_with_prior(
+    T_cam_base: np.ndarray,
+    support: list[MarkerDetection],
+    corners_base: dict[int, np.ndarray],
+    intrinsics: Intrinsics,
+    *,
+    prior: np.ndarray,
+    sigma_m: float,
+    sigma_rad: float,
+    sigma_px: float,
+) -> np.ndarray:
+    """Gauss-Newton on corner reprojection plus a Gaussian prior on the camera pose.
+
+    The update is a small motion D of the camera frame (T = D @ T_cam_base), as in
+    :func:`_refine`; the Jacobian is numerical (six parameters, a few dozen residuals).
+    """
+    points = np.concatenate([corners_base[d.id] for d in support])
+    observed = np.concatenate([d.corners_px for d in support]).ravel()
+    p_prior = invert_transform(prior)[:3, 3]
+
+    def compose(delta: np.ndarray, T: np.ndarray) -> np.ndarray:
+        return _transform_from_rvec(delta[:3], delta[3:]) @ T
+
+    def residuals(T: np.ndarray) -> np.ndarray:
+        uv = _project(points, T, intrinsics)
+        if uv is None:
+            return np.full(len(observed) + 6, 1e6)
+        rvec, _ = cv2.Rodrigues(T[:3, :3] @ prior[:3, :3].T)
+        dp = invert_transform(T)[:3, 3] - p_prior
+        return np.concatenate([(uv.ravel() - observed) / sigma_px, rvec.ravel() / sigma_rad, dp / sigma_m])
+
+    T = T_cam_base
+    eps = 1e-7
+    for _ in range(10):
+        r0 = residuals(T)
+        J = np.empty((len(r0), 6))
+        for k in range(6):
+            step = np.zeros(6)
+            step[k] = eps
+            J[:, k] = (residuals(compose(step, T)) - r0) / eps
+        delta = np.linalg.lstsq(J, -r0, rcond=None)[0]
+        T = compose(delta, T)
+        if np.linalg.norm(delta) < 1e-10:
+            break
+    return T
