@@ -50,6 +50,10 @@ def _parser() -> argparse.ArgumentParser:
     scenes.add_argument("--check", metavar="FILE", help="validate this scene file (or packaged name)")
     scenes.set_defaults(func=_cmd_scenes)
 
+    from apvlm.overlay_cli import add_overlay_parser
+
+    add_overlay_parser(sub)
+
     demo = sub.add_parser("demo", help="render the paper's scenes from the home and goal views")
     demo.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
     demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")

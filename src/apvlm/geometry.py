@@ -102,8 +102,10 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
     Computed on rotation matrices, so it is immune to the quaternion sign ambiguity
     (q and -q give the same angle).
     """
-    cos = (np.trace(R_a.T @ R_b) - 1.0) / 2.0
-    return float(np.arccos(np.clip(cos, -1.0, 1.0)))
+    R = R_a.T @ R_b
+    cos = (np.trace(R) - 1.0) / 2.0
+    sin = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return float(np.arctan2(sin, cos))  # accurate near 0 and pi, unlike arccos
 
 
 def look_down_rotation(*, rot_x_rad: float = 0.0, rot_y_rad: float = 0.0) -> np.ndarray:
