@@ -1,0 +1,72 @@
+"""A content-addressed on-disk cache of successful calls, keyed by the request hash.
+
+One JSON file per key under ``<path>/<first 2 hex>/<key>.json``, written to a temporary file
+and renamed, so concurrent workers and a killed process never leave a half-written entry.
+Only calls that ended ``ok`` are stored: a transient failure must not be replayed as if it were
+the model's answer. The key is computed from the request only (never from a key or header), and
+records hold no secret, so the folder is safe to share.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+from typing import Literal
+
+from pydantic import ValidationError
+
+from apvlm.vlm.call_record import CallRecord, Outcome
+from apvlm.vlm.errors import VlmConfigError
+
+__all__ = ["Cache", "CacheMode"]
+
+CacheMode = Literal["read-write", "read-only", "off"]
+
+
+class Cache:
+    """On-disk cache of :class:`CallRecord` by request hash.
+
+    Args:
+        path: Folder of the cache (created on first write).
+        mode: ``"read-write"``, ``"read-only"`` (hits are served, nothing is written) or
+            ``"off"``.
+    """
+
+    def __init__(self, path: str | Path, mode: CacheMode = "read-write") -> None:
+        if mode not in ("read-write", "read-only", "off"):
+            raise VlmConfigError(f"cache mode must be read-write, read-only or off, not {mode!r}")
+        self.path = Path(path)
+        self.mode = mode
+
+    def _file(self, key: str) -> Path:
+        if not key.isalnum():
+            raise VlmConfigError("cache keys are hex digests")
+        return self.path / key[:2] / f"{key}.json"
+
+    def get(self, key: str) -> CallRecord | None:
+        """Return the stored record for ``key``, or None (missing, unreadable, or mode off)."""
+        if self.mode == "off":
+            return None
+        try:
+            return CallRecord.model_validate_json(self._file(key).read_bytes())
+        except (OSError, ValidationError, ValueError):
+            # A corrupt entry is a miss; the next successful call overwrites it.
+            return None
+
+    def put(self, record: CallRecord) -> bool:
+        """Store ``record`` if the mode allows and the call ended ``ok``; return whether stored."""
+        if self.mode != "read-write" or record.outcome is not Outcome.OK:
+            return False
+        target = self._file(record.request_hash)
+        target.parent.mkdir(parents=True, exist_ok=True)
+        stored = record.model_copy(update={"cache_hit": False})
+        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".tmp-", suffix=".json")
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                f.write(stored.model_dump_json(indent=1))
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return True

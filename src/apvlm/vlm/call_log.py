@@ -1,0 +1,81 @@
+"""The run's call log: every :class:`CallRecord` as one JSON line in ``<run dir>/calls.jsonl``.
+
+Each record is written with one ``write`` on a file opened for appending and flushed to disk, so
+lines from concurrent writers do not interleave and a killed run loses at most the line in
+flight; :func:`read_call_log` skips a truncated last line. The replay backend reads this file.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from pathlib import Path
+
+from pydantic import ValidationError
+
+from apvlm.vlm.call_record import CallRecord
+from apvlm.vlm.errors import VlmConfigError
+
+__all__ = ["CallLog", "read_call_log", "CALL_LOG_NAME"]
+
+CALL_LOG_NAME = "calls.jsonl"
+
+
+class CallLog:
+    """Appends call records to a JSON-lines file.
+
+    Args:
+        path: The ``.jsonl`` file, or a run folder (then ``<folder>/calls.jsonl``).
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        path = Path(path)
+        self.path = path if path.suffix == ".jsonl" else path / CALL_LOG_NAME
+        self._lock = threading.Lock()
+
+    def append(self, record: CallRecord) -> None:
+        """Append one record as one line, flushed and synced."""
+        line = (record.model_dump_json() + "\n").encode("utf-8")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        with self._lock:
+            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+            try:
+                os.write(fd, line)
+                os.fsync(fd)
+            finally:
+                os.close(fd)
+
+    def read(self) -> list[CallRecord]:
+        """Return the records written so far (see :func:`read_call_log`)."""
+        return read_call_log(self.path)
+
+
+def read_call_log(path: str | Path) -> list[CallRecord]:
+    """Read a call log.
+
+    Args:
+        path: The ``.jsonl`` file, or a run folder holding ``calls.jsonl``.
+
+    Returns:
+        The records in order; a truncated last line (a killed run) is skipped.
+
+    Raises:
+        VlmConfigError: If the file is missing or a line other than the last is malformed.
+    """
+    path = Path(path)
+    file = path if path.suffix == ".jsonl" else path / CALL_LOG_NAME
+    try:
+        lines = file.read_text(encoding="utf-8").splitlines()
+    except OSError:
+        raise VlmConfigError(f"no call log at {file}") from None
+    records = []
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            records.append(CallRecord.model_validate_json(line))
+        except (ValidationError, ValueError):
+            if number == len(lines):
+                break
+            raise VlmConfigError(f"{file}: line {number} is not a call record") from None
+    return records

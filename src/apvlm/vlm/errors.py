@@ -1,0 +1,60 @@
+"""The exceptions the VLM layer raises on purpose.
+
+Only configuration problems raise: an unknown backend, a missing key, a model the provider does
+not know (found by :meth:`VLMClient.preflight`), an unknown prompt template, a replay log that
+no longer matches the run. Everything that happens during a call (network, HTTP status, bad
+replies, budget) is returned as data in a :class:`~apvlm.vlm.call_record.CallRecord` instead.
+Messages are one line and never contain an API key.
+"""
+
+from __future__ import annotations
+
+from apvlm.errors import ApvlmError, ConfigError
+
+__all__ = [
+    "VlmError",
+    "VlmConfigError",
+    "UnknownBackendError",
+    "MissingKeyError",
+    "PreflightError",
+    "PromptError",
+    "RequestError",
+    "ReplayMismatchError",
+    "PriceTableError",
+]
+
+
+class VlmError(ApvlmError):
+    """Base class of the errors raised by :mod:`apvlm.vlm`."""
+
+
+class VlmConfigError(VlmError, ConfigError):
+    """A VLM spec, option or file is invalid; the message says what to change."""
+
+
+class UnknownBackendError(VlmConfigError):
+    """The spec names a provider that does not exist, or lacks a model where one is needed."""
+
+
+class MissingKeyError(VlmConfigError):
+    """The environment variable holding the API key is not set; the message names it."""
+
+
+class PreflightError(VlmConfigError):
+    """The start-of-run check failed: unknown model, bad key, or the server is unreachable."""
+
+
+class PromptError(VlmConfigError):
+    """A prompt template does not exist, or a request lacks one of its variables."""
+
+
+class RequestError(VlmConfigError):
+    """A request is malformed (an image of the wrong shape or type, an empty prompt)."""
+
+
+class ReplayMismatchError(VlmConfigError):
+    """A replayed run asked for a call that differs from the recorded one at that index."""
+
+
+class PriceTableError(VlmConfigError):
+    """A price table file cannot be read or has a bad entry."""
