@@ -117,3 +117,13 @@ def test_jitter_is_seeded():
     # and the goal view with them
     assert np.allclose(np.linalg.inv(a.by_name("mug").T_base_obj) @ a.T_base_goal,
                        np.linalg.inv(nominal.by_name("mug").T_base_obj) @ nominal.T_base_goal, atol=1e-9)
+
+
+def test_answers_match_after_normalisation():
+    scene = load_scene("mug_inclined")
+    assert scene.accepts("A white Golf-Ball.")
+    assert scene.accepts("There is a ball inside the mug")
+    assert not scene.accepts("It is not a ball")
+    assert not scene.accepts("a strawberry")
+    assert not scene.accepts("")
+    assert not scene.accepts("football")  # whole words only

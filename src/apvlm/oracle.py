@@ -21,11 +21,11 @@ import numpy as np
 from apvlm.actions import Action, ActionSpace, candidate_actions
 from apvlm.camera import project_points
 from apvlm.grid import Grid
-from apvlm.knowledge import Knowledge
+from apvlm.knowledge import Knowledge, Visit
 from apvlm.world.sim.render import SceneRenderer
 from apvlm.world.sim.world import SimWorld
 
-__all__ = ["OracleAnalyzer", "OraclePolicy", "RandomPolicy", "Choice"]
+__all__ = ["OracleAnalyzer", "OraclePolicy", "RandomPolicy", "Choice", "GroundTruthTransport"]
 
 _LOOKAHEAD_SCALE = 4  # look-ahead renders at 1/4 of the camera's width and height
 _MAX_PLAN_CHECKS = 25
@@ -133,3 +133,90 @@ class RandomPolicy:
             if self.world.plan_camera(action.camera_pose()).ok:
                 return Choice(action, f"random: {action.describe()}")
         return Choice(None, "random: no reachable unvisited candidate found")
+
+
+class GroundTruthTransport:
+    """A VLM backend answered from the simulator's state: the ``oracle`` and ``random`` specs.
+
+    It speaks the same reply schemas as a real model, so its calls go through the same client,
+    records, replay and validation. The analyzer verdict is always the oracle's; the policy is
+    the oracle's or, for ``random``, a random candidate. The images and prompt text it is sent
+    are ignored (they are still hashed and recorded like any other call).
+    """
+
+    secrets: tuple[str, ...] = ()
+    retries = False
+
+    def __init__(self, kind: str, world: SimWorld, space: ActionSpace, grid: Grid | None, *,
+                 rng: np.random.Generator | None = None) -> None:
+        if kind not in ("oracle", "random"):
+            raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
+        self.backend = kind
+        self.model = "ground-truth" if kind == "oracle" else "uniform"
+        self.world = world
+        self.space = space
+        self.analyzer = OracleAnalyzer(world)
+        self._seen = Knowledge()
+        self.policy = None
+        if grid is not None and space.moves:
+            self.policy = (OraclePolicy(world, space, grid) if kind == "oracle"
+                           else RandomPolicy(world, space, grid, rng if rng is not None else np.random.default_rng(0)))
+
+    def close(self) -> None:
+        if self.policy is not None:
+            self.policy.close()
+
+    def preflight(self, *, timeout_s: float) -> None:
+        return None
+
+    def classify(self, exc: Exception):
+        from apvlm.vlm.call_record import Outcome
+        from apvlm.vlm.retry import Failure
+
+        return Failure(outcome=Outcome.INTERNAL_ERROR, message=f"{type(exc).__name__}: {exc}", retryable=False)
+
+    def _action(self) -> dict | None:
+        here = self.world.T_base_cam
+        self._seen.add(Visit(len(self._seen.visits), "here", tuple(float(c) for c in here[:3, 3]),
+                             *_rotations_of(here)))
+        choice = self.policy.choose(self._seen) if self.policy is not None else Choice(None, "no action space")
+        if choice.action is None:
+            return None
+        a = choice.action
+        out: dict = {"reasoning": choice.reasoning}
+        if self.space.target == "vertex":
+            out["vertex"] = a.vertex
+        else:
+            out["point"] = list(a.grid_coords)
+        if "x" in self.space.rotations:
+            out["rot_x_deg"] = a.rot_x_deg
+        if "y" in self.space.rotations:
+            out["rot_y_deg"] = a.rot_y_deg
+        return out
+
+    def send(self, conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float):
+        import json
+
+        from apvlm.vlm.conversation import RawReply
+
+        properties = schema.get("properties", {})
+        reply: dict = {}
+        if "answerable" in properties:
+            answerable, answer, confidence, reasoning = self.analyzer.analyze()
+            reply.update(answerable=answerable, answer=answer, confidence=confidence, reasoning=reasoning)
+            if "action" in properties:
+                reply["action"] = None if answerable else self._action()
+        else:
+            action = self._action()
+            if action is None:
+                return RawReply(text=None, refusal="no reachable unvisited candidate")
+            reply.update(action)
+        return RawReply(text=json.dumps(reply), tokens_in=0, tokens_out=0)
+
+
+def _rotations_of(T_base_cam: np.ndarray) -> tuple[int, int]:
+    """The (rot_x_deg, rot_y_deg) of a look-down-and-rotate orientation, rounded to degrees."""
+    z = T_base_cam[:3, 2]  # optical axis: (-sin ry cos rx, sin rx, -cos ry cos rx)
+    rx = np.degrees(np.arcsin(np.clip(z[1], -1.0, 1.0)))
+    ry = np.degrees(np.arctan2(-z[0], -z[2]))
+    return int(round(rx)), int(round(ry))

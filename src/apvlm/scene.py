@@ -18,6 +18,7 @@ most ``yaw_deg`` about the vertical through it; the goal view moves with the tar
 
 from __future__ import annotations
 
+import re
 import tomllib
 from importlib import resources
 from pathlib import Path
@@ -156,12 +157,42 @@ class Scene(_Strict):
         """The object whose identity answers the query."""
         return next(o for o in self.objects if o.target)
 
+    def accepts(self, answer: str) -> bool:
+        """Whether ``answer`` matches an accepted answer.
+
+        Both are normalised (lower case, punctuation to spaces, words split); an answer matches
+        when an accepted answer's words appear in it consecutively ("A white golf ball." matches
+        "golf ball"), unless the answer negates it ("no", "not", maybe with an article, just
+        before the match).
+        """
+        words = _words(answer)
+        for accepted in self.answers:
+            target = _words(accepted)
+            n = len(target)
+            for i in range(len(words) - n + 1):
+                if words[i : i + n] == target and not _negated(words[:i]):
+                    return True
+        return False
+
     def object(self, name: str) -> SceneObject:
         """The object called ``name``."""
         for obj in self.objects:
             if obj.name == name:
                 return obj
         raise KeyError(name)
+
+
+_NEGATIONS = {"no", "not", "nor", "without", "never"}
+
+
+def _negated(before: list[str]) -> bool:
+    """Whether the words just before a match negate it ("not a", "no")."""
+    rest = [w for w in before[-3:] if w not in {"a", "an", "the", "any"}]
+    return bool(rest) and rest[-1] in _NEGATIONS
+
+
+def _words(text: str) -> list[str]:
+    return re.sub(r"[^a-z0-9]+", " ", text.lower()).split()
 
 
 def _format_error(source: str, error: ValidationError) -> str:

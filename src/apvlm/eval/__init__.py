@@ -1,0 +1,1 @@
+"""Evaluation: the paper's metrics, its experiment protocols, sweeps and reports."""

@@ -1,0 +1,124 @@
+"""One episode from the command line: ``apvlm run`` and ``apvlm demo``.
+
+Builds the simulated world for a scene, robot and seed, the client for a VLM spec (the
+ground-truth ``oracle`` and ``random`` backends are built here, since they read the world), runs
+the agent, prints each step as it happens and a one-paragraph summary, and writes the episode
+folder (:mod:`apvlm.record`).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from apvlm.actions import action_space, make_grid
+from apvlm.agent import AgentConfig, Episode, Step, run_episode
+from apvlm.record import _pose, write_episode
+from apvlm.scene import load_scene
+from apvlm.vlm import VLMClient, make_client
+from apvlm.vlm.usage import Price, PriceTable
+from apvlm.world.sim.world import SimWorld
+
+__all__ = ["RunOptions", "episode_client", "run_one", "GROUND_TRUTH_SPECS"]
+
+GROUND_TRUTH_SPECS = ("oracle", "random")
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """Everything ``apvlm run`` takes."""
+
+    scene: str
+    robot: str = "panda"
+    vlm: str = "oracle"
+    seed: int = 0
+    agent: AgentConfig = AgentConfig()
+    out: Path = Path("runs/episode")
+    base_url: str | None = None
+    client_options: tuple[tuple[str, Any], ...] = ()
+
+
+def episode_client(spec: str, world: SimWorld, config: AgentConfig, *, seed: int = 0,
+                   base_url: str | None = None, **options: Any) -> VLMClient:
+    """The client for ``spec``: a ground-truth backend bound to ``world``, or a real VLM."""
+    if spec in GROUND_TRUTH_SPECS:
+        from apvlm.oracle import GroundTruthTransport
+
+        space = action_space(config.action_space)
+        grid = make_grid(space, world.markers.reference.T_base_marker)
+        transport = GroundTruthTransport(spec, world, space, grid, rng=np.random.default_rng(seed))
+        free = PriceTable({transport.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API")
+        return VLMClient(transport, prices=free)
+    return make_client(spec, base_url=base_url, **options)
+
+
+def _print_step(out: TextIO):
+    def show(step: Step) -> None:
+        at = np.round(step.T_base_cam[:3, 3], 3).tolist()
+        verdict = "no verdict"
+        if step.analysis is not None:
+            a = step.analysis
+            verdict = (f"answerable, '{a.answer}' ({a.confidence:.2f})" if a.answerable
+                       else f"not answerable ({a.reasoning[:80]})")
+        failed = [f"{c.prompt_name} call {c.outcome}: {c.error}" for c in step.calls if not c.ok]
+        print(f"[step {step.index}] camera at {at}: {verdict}", file=out)
+        for line in failed:
+            print(f"          {line}", file=out)
+        for attempt in step.attempts:
+            print(f"          -> {attempt}", file=out)
+        if step.outcome and step.outcome != "moved":
+            print(f"          {step.outcome}", file=out)
+        out.flush()
+    return show
+
+
+def summary(episode: Episode, *, scene: str, spec: str) -> str:
+    """The one-paragraph summary printed at the end of a run."""
+    m = episode.metrics
+    verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
+    cost = "cost unknown (model not in the price table)" if m["cost_usd"] is None else f"${m['cost_usd']:.4f}"
+    answer = f"'{episode.answer}'" if episode.answer else "none"
+    return (f"{scene} with {spec} ({episode.config.action_space}, {episode.config.mode}): answer {answer} "
+            f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
+            f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
+            f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
+            f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}.")
+
+
+def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient | None = None) -> tuple[Episode, Path]:
+    """Run and record one episode; returns it and the path of its ``episode.json``."""
+    scene = load_scene(options.scene)
+    action_space(options.agent.action_space)  # fail on a bad name before building anything
+    with SimWorld(scene, options.robot, seed=options.seed) as world:
+        if client is None:
+            client = episode_client(options.vlm, world, options.agent, seed=options.seed,
+                                    base_url=options.base_url, **dict(options.client_options))
+            if options.vlm not in GROUND_TRUTH_SPECS:
+                client.preflight()
+        print(f"{scene.name}: {scene.query} (robot {options.robot}, {options.agent.action_space}, "
+              f"vlm {options.vlm}, seed {options.seed})", file=out)
+        start = time.perf_counter()
+        episode = run_episode(world, client, options.agent, on_step=_print_step(out))
+        wall = time.perf_counter() - start
+        meta = {
+            "scene": scene.name,
+            "robot": options.robot,
+            "vlm": options.vlm,
+            "seed": options.seed,
+            "home": _pose(world.T_base_home),
+            "goal": _pose(world.T_base_goal),
+            "answers": list(scene.answers),
+            "wall_time_s": round(wall, 3),
+        }
+        path = write_episode(episode, options.out, meta=meta)
+        close = getattr(client.transport, "close", None)
+        if close is not None:
+            close()
+    print(summary(episode, scene=scene.name, spec=options.vlm), file=out)
+    print(f"record: {path}", file=out)
+    return episode, path

@@ -1,0 +1,100 @@
+import json
+
+import numpy as np
+import pytest
+
+from apvlm.agent import AgentConfig, run_episode
+from apvlm.record import TIMING_FIELDS
+from apvlm.run import RunOptions, episode_client, run_one
+from apvlm.scene import load_scene
+from apvlm.world.sim.world import SimWorld
+
+PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined"]
+
+
+def _episode(scene, robot="panda", space="3Dx", vlm="oracle", seed=0, **config):
+    with SimWorld(load_scene(scene), robot, seed=seed) as world:
+        cfg = AgentConfig(action_space=space, **config)
+        client = episode_client(vlm, world, cfg, seed=seed)
+        episode = run_episode(world, client, cfg)
+        client.transport.close()
+        return episode
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5e"])
+@pytest.mark.parametrize("scene", PAPER_SCENES)
+def test_oracle_with_3dx_answers_every_paper_scene(scene, robot):
+    episode = _episode(scene, robot)
+    assert episode.success, (episode.answer, episode.termination, [s.attempts for s in episode.steps])
+    assert episode.termination == "answered"
+    assert len(episode.steps) <= 10
+    assert episode.metrics["tlp"] > 0.1
+
+
+@pytest.mark.parametrize("scene", PAPER_SCENES)
+def test_nap_never_moves_and_never_answers_a_paper_scene(scene):
+    episode = _episode(scene, space="NAP")
+    assert not episode.success and episode.answer == ""
+    assert episode.termination == "no_active_perception"
+    assert len(episode.steps) == 1 and episode.steps[0].action is None
+    assert episode.metrics["tlp"] == 0.0 and episode.metrics["moves"] == 0
+    assert [c.prompt_name for c in episode.steps[0].calls] == ["analyzer"]
+
+
+def test_3dxn_never_shows_the_home_image_and_3dx_does():
+    for space, expected in (("3DxN", 1), ("3Dx", 2)):
+        episode = _episode("lego_cup_inclined", space=space, max_iterations=3, confidence_threshold=1.1)
+        policy_calls = [c for s in episode.steps for c in s.calls if c.prompt_name == "policy"]
+        assert len(policy_calls) == 2
+        # the first policy call is made from home, where o_0 is the current view itself
+        assert len(policy_calls[0].image_hashes) == 1
+        assert len(policy_calls[1].image_hashes) == expected
+        if space == "3Dx":
+            home_hash = episode.steps[0].calls[0].image_hashes[0]
+            assert policy_calls[1].image_hashes[1] == home_hash
+
+
+def test_2dna_overlay_has_no_labels_and_2da_has():
+    a = _episode("tin_upright", space="2DNA")
+    b = _episode("tin_upright", space="2DA")
+    assert a.success and b.success
+    # same grid, same view: the unlabelled overlay differs from the labelled one only by labels,
+    # so it has fewer non-background-coloured pixels of the label boxes
+    overlay_a, overlay_b = a.steps[0].overlay, b.steps[0].overlay
+    assert overlay_a.shape == overlay_b.shape
+    assert np.count_nonzero(np.any(overlay_a != overlay_b, axis=2)) > 2000
+
+
+def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
+    def load(path):
+        data = json.loads(path.read_text())
+
+        def strip(x):
+            if isinstance(x, dict):
+                return {k: strip(v) for k, v in x.items() if k not in TIMING_FIELDS}
+            if isinstance(x, list):
+                return [strip(v) for v in x]
+            return x
+
+        return strip(data)
+
+    options = dict(scene="golfball_mug", robot="panda", seed=4, agent=AgentConfig(action_space="3DD"))
+    _, first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options))
+    _, second = run_one(RunOptions(vlm="oracle", out=tmp_path / "b", **options))
+    assert load(first) == load(second)
+    _, replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options))
+    a, c = load(first), load(replayed)
+    assert a["steps"][-1]["analysis"] == c["steps"][-1]["analysis"]
+    assert a["trajectory"] == c["trajectory"] and a["metrics"]["tlp"] == c["metrics"]["tlp"]
+    assert [s["attempts"] for s in a["steps"]] == [s["attempts"] for s in c["steps"]]
+    assert a["answer"] == c["answer"] and a["success"] == c["success"]
+    files = {p.name for p in (tmp_path / "a").iterdir()}
+    assert {"episode.json", "calls.jsonl", "step_00_view.png", "step_00_overlay.png"} <= files
+
+
+def test_random_policy_moves_within_the_space():
+    episode = _episode("tin_upright", space="3DD", vlm="random", seed=2, max_iterations=4, confidence_threshold=1.1)
+    moves = [s.action for s in episode.steps if s.action is not None]
+    assert len(moves) == 3
+    for action in moves:
+        assert action.vertex is not None and action.rot_x_deg == 0 and action.rot_y_deg == 0
