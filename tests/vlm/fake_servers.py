@@ -133,7 +133,8 @@ class FakeAnthropic(FakeServer):
     """Messages at ``/v1/messages``, models at ``/v1/models/{id}``."""
 
     def models_reply(self, path: str, headers: dict[str, str]) -> Reply:
-        if headers.get("x-api-key") != self.key:
+        # SDK 1.x sends x-api-key, 2.x sends the key as a bearer token.
+        if self.key not in (headers.get("x-api-key"), headers.get("authorization", "").removeprefix("Bearer ")):
             return Reply(401, anthropic_error("authentication_error", "invalid x-api-key"))
         model = path.rsplit("/", 1)[-1]
         if model in self.models:

@@ -2,7 +2,12 @@
 
 Structured output is a forced tool call: the reply schema is the ``input_schema`` of a single
 tool ``reply`` and ``tool_choice`` names it, so the model's answer arrives as the tool's input
-(a JSON object), which is recorded as the reply text.
+(a JSON object), which is recorded as the reply text. (SDK 2.x also offers
+``output_config={"format": {"type": "json_schema", ...}}``; the forced tool works on every
+Claude model with tool use, older ones included.)
+
+The default parameters send no temperature: the 2.x SDK dropped the argument, which suggests
+newer models may reject it. Pass ``params={"temperature": 0}`` to send one anyway.
 """
 
 from __future__ import annotations
@@ -88,12 +93,10 @@ class AnthropicTransport:
         kwargs: dict[str, Any] = {}
         extra: dict[str, Any] = {}
         for key, value in params.items():
-            if key in ("temperature", "top_p"):
-                kwargs[key] = value
-            elif key in ("max_tokens", "seed"):
-                pass  # max_tokens is passed below; the messages API has no seed
-            else:
-                extra[key] = value
+            if key in ("max_tokens", "seed"):
+                continue  # max_tokens is passed below; the messages API has no seed
+            # The 2.x SDK has no temperature or top_p argument; the API still reads them.
+            extra[key] = value
         if self.structured:
             kwargs["tools"] = [
                 {

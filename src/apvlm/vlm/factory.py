@@ -108,7 +108,10 @@ def make_client(
             f"unknown VLM provider {provider!r} in spec {spec!r}{hint}; "
             f"valid: {', '.join(PROVIDERS)}"
         )
-    merged = {**DEFAULT_PARAMS, **dict(params or {})}
+    defaults = dict(DEFAULT_PARAMS)
+    if provider == "anthropic":
+        defaults.pop("temperature")  # see apvlm.vlm.anthropic_backend
+    merged = {**defaults, **dict(params or {})}
     common: dict[str, Any] = {
         "cache": cache,
         "retry": RetryPolicy(max_retries=max_retries, max_retry_time_s=max_retry_time_s),
