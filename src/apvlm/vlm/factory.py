@@ -17,13 +17,11 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from apvlm.vlm.anthropic_backend import AnthropicTransport
 from apvlm.vlm.cache import Cache
 from apvlm.vlm.client import VLMClient
 from apvlm.vlm.errors import MissingKeyError, UnknownBackendError, VlmConfigError
 from apvlm.vlm.human_backend import HumanTransport
 from apvlm.vlm.image import ImageEncoding
-from apvlm.vlm.openai_backend import OpenAITransport
 from apvlm.vlm.replay_backend import ReplayClient
 from apvlm.vlm.retry import RetryPolicy
 from apvlm.vlm.usage import Budget, PriceTable, UsageMeter
@@ -145,7 +143,10 @@ def make_client(
             raise UnknownBackendError(f"spec {spec!r} needs a model: {provider}:MODEL")
         model = DEFAULT_OPENAI_MODEL
 
+    # The SDKs take seconds to import; load only the one in use.
     if provider == "anthropic":
+        from apvlm.vlm.anthropic_backend import AnthropicTransport
+
         key = _key(env, "ANTHROPIC_API_KEY", spec)
         url = base_url or env.get("ANTHROPIC_BASE_URL") or ANTHROPIC_URL
         return VLMClient(
@@ -174,6 +175,8 @@ def make_client(
         key_var = "OPENAI_API_KEY" if key else None
         url = base_url
         max_tokens_field = "max_tokens"
+    from apvlm.vlm.openai_backend import OpenAITransport
+
     transport = OpenAITransport(
         backend=provider,
         model=model,
