@@ -118,13 +118,21 @@ VALID = {
     VERTEX_MODEL: {"reasoning": "", "vertex": "(1; 2; 0)", "rot_x_deg": 35},
     POINT_MODEL: {"reasoning": "", "point": [0.0, 0.5, 0.2], "rot_x_deg": 0, "rot_y_deg": -35},
 }
-# A valid reply with one field replaced by something adversarial exercises the range checks.
-near_valid = st.tuples(st.sampled_from(list(VALID.values())), field_names, json_values).map(
-    lambda t: {**t[0], t[1]: t[2]})
+
+
+def _mutations(model, valid):
+    """Replies to ``model`` that start valid: one field replaced, or free text injected."""
+    one_field = st.tuples(field_names, json_values).map(lambda t: {**valid, t[0]: t[1]})
+    injected = st.one_of(
+        st.sampled_from(INJECTIONS), st.text(max_size=200),
+        st.integers(min_value=1000, max_value=100_000).map(lambda n: "B" * n),
+    ).map(lambda text: {**valid, "reasoning": text})
+    return st.tuples(st.one_of(one_field, injected, st.just(valid)).map(_serialise), st.just(model))
+
+
+matched_cases = st.sampled_from(list(VALID.items())).flatmap(lambda kv: _mutations(*kv))
 
 replies = st.one_of(
-    near_valid.map(_serialise),
-    st.sampled_from(list(VALID.values())).map(_serialise),
     reply_like.map(_serialise),
     st.tuples(reply_like.map(_serialise), st.integers(min_value=0, max_value=200)).map(
         lambda t: t[0][: t[1]]),  # truncated JSON
@@ -139,8 +147,9 @@ replies = st.one_of(
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(text=replies, model=st.sampled_from(MODELS))
-def test_parser_never_raises_and_valid_means_in_range(text, model):
+@given(case=st.one_of(st.tuples(replies, st.sampled_from(MODELS)), matched_cases))
+def test_parser_never_raises_and_valid_means_in_range(case):
+    text, model = case
     result = parse_reply(text, model)
     event("valid" if result.ok else "typed failure")
     if not result.ok:
