@@ -28,7 +28,7 @@ from apvlm.vlm.prompt import load_prompt
 from apvlm.vlm.redaction import scrub
 from apvlm.vlm.reply_parser import parse_reply
 from apvlm.vlm.request import Request, check_params
-from apvlm.vlm.retry import Failure, RetryPolicy, RetryResult, call_with_retries
+from apvlm.vlm.retry import RetryPolicy, RetryResult, call_with_retries
 from apvlm.vlm.schema import provider_schema, reply_format_text
 from apvlm.vlm.usage import Budget, PriceTable, UsageMeter
 
@@ -76,7 +76,9 @@ def request_hash(
         "model": model,
         "params": params,
         "text": text,
-        "images": [{"sha256": h, "caption": c} for h, c in zip(image_hashes, captions, strict=True)],
+        "images": [
+            {"sha256": h, "caption": c} for h, c in zip(image_hashes, captions, strict=True)
+        ],
         "image_encoding": asdict(image_encoding),
         "reply_schema": schema,
     }

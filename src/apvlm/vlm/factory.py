@@ -135,7 +135,9 @@ def make_client(
         return VLMClient(transport, **common)
     if provider == "replay":
         if not model:
-            raise UnknownBackendError("spec 'replay' needs a path: replay:RUN_DIR or replay:FILE.jsonl")
+            raise UnknownBackendError(
+                "spec 'replay' needs a path: replay:RUN_DIR or replay:FILE.jsonl"
+            )
         return ReplayClient(model, **common)
 
     if not model:
@@ -149,10 +151,10 @@ def make_client(
 
         key = _key(env, "ANTHROPIC_API_KEY", spec)
         url = base_url or env.get("ANTHROPIC_BASE_URL") or ANTHROPIC_URL
-        return VLMClient(
-            AnthropicTransport(model=model, base_url=url, api_key=key, structured=structured_output),
-            **common,
+        transport = AnthropicTransport(
+            model=model, base_url=url, api_key=key, structured=structured_output
         )
+        return VLMClient(transport, **common)
 
     if provider == "openai":
         key, key_var = _key(env, "OPENAI_API_KEY", spec), "OPENAI_API_KEY"

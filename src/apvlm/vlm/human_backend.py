@@ -50,7 +50,8 @@ def shorthand_to_json(line: str, schema: dict) -> str:
         if "action" in props:
             reply["action"] = None
         return json.dumps(reply)
-    if text.lower() in ("pass", "no", "unanswerable") and "answerable" in props and "action" not in props:
+    is_analyzer = "answerable" in props and "action" not in props
+    if text.lower() in ("pass", "no", "unanswerable") and is_analyzer:
         reply.update(answerable=False, answer="", confidence=0.0)
         return json.dumps(reply)
     action = _action_shorthand(text, props.get("action", {}) if "action" in props else schema)
@@ -107,10 +108,12 @@ class HumanTransport:
     # A person is not retried on a timer: one prompt, one answer (plus the usual re-ask).
     retries = False
 
-    def __init__(self, *, stdin: TextIO, stdout: TextIO, image_dir: str | Path | None = None) -> None:
+    def __init__(
+        self, *, stdin: TextIO, stdout: TextIO, image_dir: str | Path | None = None
+    ) -> None:
         self.stdin = stdin
         self.stdout = stdout
-        self.image_dir = Path(image_dir) if image_dir else Path(tempfile.mkdtemp(prefix="apvlm-human-"))
+        self.image_dir = Path(image_dir) if image_dir else None
         self._count = 0
 
     def send(
@@ -129,6 +132,8 @@ class HumanTransport:
         out.write(f"\n===== apvlm request {self._count} ({schema_name}) =====\n{turn.text}\n")
         images = [p for p in turn.parts if isinstance(p, ImagePart)]
         if images:
+            if self.image_dir is None:  # created on first use, so text-only sessions leave none
+                self.image_dir = Path(tempfile.mkdtemp(prefix="apvlm-human-"))
             self.image_dir.mkdir(parents=True, exist_ok=True)
             for number, part in enumerate(images, start=1):
                 ext = "jpg" if part.image.media_type == "image/jpeg" else "png"

@@ -21,7 +21,6 @@ from apvlm.vlm.errors import PromptError
 __all__ = ["Prompt", "load_prompt", "prompt_names", "RESERVED_VARIABLES"]
 
 RESERVED_VARIABLES = frozenset({"reply_format"})
-_PACKAGE = "apvlm.vlm.prompts"
 
 
 @dataclass(frozen=True)
@@ -85,9 +84,14 @@ class Prompt:
         return Template(self.text).substitute({k: str(v) for k, v in variables.items()})
 
 
+def _folder():
+    # A data folder of apvlm.vlm, not a package of its own: works from wheels and source trees.
+    return resources.files("apvlm.vlm") / "prompts"
+
+
 def prompt_names() -> list[str]:
     """Return the names of the packaged templates."""
-    folder = resources.files(_PACKAGE)
+    folder = _folder()
     return sorted(p.name.removesuffix(".txt") for p in folder.iterdir() if p.name.endswith(".txt"))
 
 
@@ -98,7 +102,7 @@ def load_prompt(name: str) -> Prompt:
     Raises:
         PromptError: If there is no such template; the message lists the available ones.
     """
-    file = resources.files(_PACKAGE) / f"{name}.txt"
+    file = _folder() / f"{name}.txt"
     if not name.isidentifier() or not file.is_file():
         raise PromptError(f"unknown prompt {name!r}; packaged prompts: {', '.join(prompt_names())}")
     return Prompt(name=name, text=file.read_text(encoding="utf-8"))

@@ -59,7 +59,8 @@ def classify_sdk_error(exc: Exception, sdk: ModuleType, *, secrets: tuple[str, .
         if status in (401, 403):
             return Failure(Outcome.AUTH_ERROR, text)
         return Failure(Outcome.BAD_REQUEST, text)
-    if isinstance(exc, MalformedResponseError | json.JSONDecodeError | sdk.APIResponseValidationError):
+    malformed = (MalformedResponseError, json.JSONDecodeError, sdk.APIResponseValidationError)
+    if isinstance(exc, malformed):
         return Failure(
             Outcome.SERVER_ERROR, msg(f"malformed response from the server: {exc}"), retryable=True
         )

@@ -13,14 +13,13 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from apvlm.vlm.call_record import CallRecord
+from apvlm.vlm.call_record import CallRecord, Outcome
 from apvlm.vlm.call_log import read_call_log
 from apvlm.vlm.client import VLMClient
 from apvlm.vlm.conversation import Conversation, RawReply
 from apvlm.vlm.errors import ReplayMismatchError
 from apvlm.vlm.request import Request
 from apvlm.vlm.retry import Failure
-from apvlm.vlm.call_record import Outcome
 
 __all__ = ["ReplayClient"]
 

@@ -23,7 +23,15 @@ import re
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, create_model, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    create_model,
+    model_validator,
+)
 
 __all__ = [
     "ROTATION_DEG",
@@ -196,9 +204,8 @@ def _point_type(bounds: tuple[tuple[float, float], ...] | None) -> Any:
                     raise ValueError(f"{axis} = {value:g} m is outside [{lo:g}, {hi:g}] m")
         return point
 
-    from pydantic import AfterValidator
-
-    return Annotated[tuple[float, float, float], AfterValidator(within), Field(description=description)]
+    point = tuple[float, float, float]
+    return Annotated[point, AfterValidator(within), Field(description=description)]
 
 
 def _rotation_type(axis: str, step_deg: int) -> Any:
