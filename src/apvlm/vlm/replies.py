@@ -128,8 +128,9 @@ class PolicyReply(ReplyModel):
         reasoning: Why this viewpoint, in at most :data:`REASONING_MAX_CHARS` characters.
         vertex: Label of the chosen grid vertex as drawn on the overlay (an opaque short
             string, e.g. ``"(1; 2; 0)"``), for discrete action spaces; else None.
-        point: Chosen camera position ``(x, y, z)`` in [m], base frame, for continuous action
-            spaces; else None.
+        point: Chosen camera position ``(x, y, z)`` in grid units (the axes of the vertex
+            labels, fractions allowed; see :mod:`apvlm.actions`), for continuous action spaces;
+            else None.
         rot_x_deg: Rotation about the base x axis in [deg]: ``-R``, 0 or ``R`` with ``R`` the
             action space's step (35 in the paper); the action-space models check the exact set.
         rot_y_deg: Rotation about the base y axis in [deg], as ``rot_x_deg``.
@@ -191,7 +192,7 @@ def _vertex_type(vertices: tuple[str, ...] | None) -> Any:
 
 
 def _point_type(bounds: tuple[tuple[float, float], ...] | None) -> Any:
-    description = "Camera position [x, y, z] in metres in the robot base frame."
+    description = "Camera position [x, y, z] in grid units: the axes of the vertex labels, fractions allowed."
     if bounds is not None:
         description += " Bounds: " + ", ".join(
             f"{axis} in [{lo:g}, {hi:g}]" for axis, (lo, hi) in zip("xyz", bounds, strict=True)
