@@ -11,7 +11,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from apvlm.errors import ApvlmError
+from apvlm.errors import ApvlmError, ConfigError
 
 __all__ = ["main"]
 
@@ -76,6 +76,48 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from apvlm.eval.jobs import load_sweep_file, protocol_jobs
+    from apvlm.eval.report import write_report
+    from apvlm.eval.runner import run_sweep
+
+    if bool(args.protocol) == bool(args.sweep):
+        raise ConfigError("give exactly one of --protocol and --sweep")
+    if args.protocol:
+        jobs = protocol_jobs(args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed)
+    else:
+        spec = load_sweep_file(args.sweep)
+        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials)) if v}
+        jobs = spec.model_copy(update=updates).jobs()
+    options = {"base_url": args.base_url} if args.base_url else {}
+    print(f"apvlm eval: {len(jobs)} episodes into {args.out} ({args.executor}, {args.workers} worker(s))")
+    outcome = run_sweep(jobs, args.out, workers=args.workers, executor=args.executor, address=args.address,
+                        client_options=options, budget_usd=args.budget_usd, progress=not args.no_progress,
+                        log=lambda line: print(f"apvlm eval: {line}", file=sys.stderr))
+    done = outcome.skipped_done + outcome.finished
+    print(f"apvlm eval: {outcome.finished} episode(s) run now, {outcome.skipped_done} done before, "
+          f"{outcome.failed} failed; {done} of {outcome.total} recorded in {outcome.results}")
+    if done:
+        written = write_report(args.out)
+        print(f"apvlm eval: summary in {written['markdown']} and {written['csv']}")
+    if outcome.failed:
+        print(f"apvlm eval: {outcome.failed} episode(s) failed (see {Path(args.out) / 'errors.jsonl'}); "
+              "rerun the same command to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from apvlm.eval.report import write_report
+
+    written = write_report(args.folder)
+    for kind in ("markdown", "csv", "latex"):
+        print(f"{kind}: {written[kind]}")
+    for plot in written["plots"]:
+        print(f"plot: {plot}")
+    return 0
+
+
 def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     from apvlm.actions import ACTION_SPACES
 
@@ -115,6 +157,25 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="episode folder (default runs/<scene>_<space>_<seed>)")
     _add_agent_arguments(run)
     run.set_defaults(func=_cmd_run)
+
+    ev = sub.add_parser("eval", help="run a paper protocol or a sweep file, resumably")
+    ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
+    ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
+    ev.add_argument("--vlm", help="VLM spec (default oracle for protocols; overrides a sweep file's vlms)")
+    ev.add_argument("--base-url", help="API root for openai-compatible servers")
+    ev.add_argument("--trials", type=int, help="trials per cell (overrides the protocol's or file's)")
+    ev.add_argument("--base-seed", type=int, default=0, help="seed of the first trial (default 0)")
+    ev.add_argument("--workers", type=int, default=1, help="parallel episodes (default 1)")
+    ev.add_argument("--executor", choices=["local", "ray"], default="local")
+    ev.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    ev.add_argument("--budget-usd", type=float, help="stop starting episodes once this much is spent")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--out", required=True, help="sweep folder; rerun with the same folder to resume")
+    ev.set_defaults(func=_cmd_eval)
+
+    report = sub.add_parser("report", help="tables (Markdown, CSV, LaTeX) and plots of a sweep folder")
+    report.add_argument("folder")
+    report.set_defaults(func=_cmd_report)
 
     demo = sub.add_parser("demo", help="one oracle episode on the inclined-mug scene, no API key needed")
     demo.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
