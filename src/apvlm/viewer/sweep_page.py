@@ -1,0 +1,281 @@
+"""The page of a sweep: summary tables with 95 % intervals, plots, and one row per episode.
+
+Input is the sweep folder's contract (issue 6): ``OUT/results.jsonl``, one JSON object per
+finished episode (the episode record, possibly without ``steps`` and ``trajectory``, plus
+``key`` and ``episode_dir``, relative to ``OUT``), and the episode folders. Nothing else of the
+sweep runner is assumed, so :func:`sweep_page_html` also takes any list of episode records.
+
+Rows can be filtered by scene, method, VLM, robot and outcome, and sorted by any column, with
+plain inline JavaScript. Each row links to its episode's page, which is written beside the
+episode's images (not embedded: a sweep's pages would otherwise hold every image twice).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from apvlm.viewer.episode_page import EPISODE_PAGE, outcome_of, write_episode_page
+from apvlm.viewer.errors import ViewerError
+from apvlm.viewer.page import esc, page_html, write_text_atomic
+from apvlm.viewer.summary import GroupSummary, method_of, summarise
+
+__all__ = ["SWEEP_PAGE", "load_results", "sweep_page_html", "write_sweep_page"]
+
+SWEEP_PAGE = "sweep.html"
+_RESULTS = "results.jsonl"
+
+_FILTER_JS = """
+function apvlmFilter() {
+  const sel = {};
+  document.querySelectorAll('.filters select').forEach(s => { sel[s.dataset.field] = s.value; });
+  let shown = 0;
+  document.querySelectorAll('#episodes tbody tr').forEach(r => {
+    const ok = Object.entries(sel).every(([f, v]) => v === '' || r.dataset[f] === v);
+    r.classList.toggle('hidden', !ok); if (ok) shown++;
+  });
+  document.getElementById('shown').textContent = shown;
+  if (typeof apvlmStatus === 'function' && document.readyState === 'complete') apvlmStatus();
+}
+function apvlmSort(th) {
+  const table = th.closest('table'), body = table.tBodies[0], col = th.cellIndex;
+  const asc = th.dataset.dir !== 'asc'; th.dataset.dir = asc ? 'asc' : 'desc';
+  const key = r => { const c = r.cells[col]; const v = c.dataset.v !== undefined ? c.dataset.v : c.textContent;
+                     const n = parseFloat(v); return isNaN(n) ? v.toLowerCase() : n; };
+  Array.from(body.rows).sort((a, b) => { const x = key(a), y = key(b);
+    return (x < y ? -1 : x > y ? 1 : 0) * (asc ? 1 : -1); }).forEach(r => body.appendChild(r));
+}
+document.addEventListener('DOMContentLoaded', () => {
+  // Filters can be preset from the address, e.g. sweep.html?scene=mug_inclined&outcome=wrong, to share a view.
+  const query = new URLSearchParams(window.location.search);
+  document.querySelectorAll('.filters select').forEach(s => {
+    const v = query.get(s.dataset.field);
+    if (v !== null && Array.from(s.options).some(o => o.value === v)) s.value = v;
+    s.addEventListener('change', apvlmFilter);
+  });
+  document.querySelectorAll('th.sortable').forEach(th => th.addEventListener('click', () => apvlmSort(th)));
+  apvlmFilter();
+});
+"""
+
+
+def _record_key(record: dict[str, Any]) -> str:
+    key = record.get("key")
+    if key is not None:
+        return json.dumps(key, sort_keys=True) if not isinstance(key, str) else key
+    return "|".join(str(record.get(f)) for f in ("scene", "robot", "action_space", "vlm", "mode", "seed"))
+
+
+def load_results(sweep_dir: str | Path) -> tuple[list[dict[str, Any]], int]:
+    """The records of ``sweep_dir/results.jsonl``, the last one per key, and the unreadable line count.
+
+    Raises:
+        ViewerError: There is no results file.
+    """
+    path = Path(sweep_dir) / _RESULTS
+    if not path.is_file():
+        raise ViewerError(f"{path} does not exist; pass a folder written by `apvlm eval --out`")
+    records: dict[str, dict[str, Any]] = {}
+    bad = 0
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError:
+            bad += 1  # a line torn by a killed sweep; the runner repairs it on its next start
+            continue
+        if isinstance(record, dict):
+            records[_record_key(record)] = record
+        else:
+            bad += 1
+    return list(records.values()), bad
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.0f} %"
+
+
+def _num(v: float | None, digits: int = 2) -> str:
+    return "" if v is None else f"{v:.{digits}f}"
+
+
+def _summary_table(groups: list[GroupSummary], headers: Sequence[str], *, table_id: str) -> str:
+    head = "".join(f"<th>{esc(h)}</th>" for h in headers)
+    head += ('<th class="num">n</th><th class="num">correct</th><th class="num">success</th>'
+             '<th>95 % interval (Wilson)</th><th class="num">OSR</th><th class="num">TLP [m]</th>'
+             '<th class="num">PE [m]</th><th class="num">OE [deg]</th><th class="num">iterations</th>'
+             '<th class="num">VLM calls</th><th class="num">cost [USD]</th>')
+    rows = []
+    for g in groups:
+        lo, hi = g.interval
+        m = g.means
+        rows.append("<tr>" + "".join(f"<td>{esc(k)}</td>" for k in g.key)
+                    + f'<td class="num">{g.n}</td><td class="num">{g.successes}</td><td class="num">{_pct(g.rate)}</td>'
+                    f'<td>{_pct(lo)} – {_pct(hi)}</td><td class="num">{_pct(g.oracle_hits / g.n) if g.n else ""}</td>'
+                    f'<td class="num">{_num(m.get("tlp"))}</td><td class="num">{_num(m.get("pe"))}</td>'
+                    f'<td class="num">{_num(m.get("oe_deg"), 0)}</td><td class="num">{_num(m.get("iterations"), 1)}</td>'
+                    f'<td class="num">{_num(m.get("vlm_calls"), 1)}</td><td class="num">{_num(m.get("cost_usd"), 4)}</td></tr>')
+    return f'<table id="{table_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
+
+
+def _rate_chart(groups: list[GroupSummary]) -> str:
+    """Horizontal bars of the success rate with the Wilson interval as a whisker, one per group."""
+    label_w, bar_w, row_h = 220, 360, 24
+    h = 30 + row_h * len(groups) + 26
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{label_w + bar_w + 60}" height="{h}" class="chart">']
+    for k in range(0, 11, 2):
+        x = label_w + bar_w * k / 10
+        out.append(f'<line x1="{x}" y1="20" x2="{x}" y2="{h - 24}" stroke="#e3e7eb"/>'
+                   f'<text x="{x}" y="{h - 8}" font-size="10" fill="#59636e" text-anchor="middle">{k * 10} %</text>')
+    for i, g in enumerate(groups):
+        y = 24 + i * row_h
+        lo, hi = g.interval
+        out.append(f'<g><title>{esc(" · ".join(g.key))}: {g.successes} / {g.n} correct, 95 % interval '
+                   f'{_pct(lo)} – {_pct(hi)}</title>'
+                   f'<text x="{label_w - 8}" y="{y + 14}" font-size="12" text-anchor="end">{esc(" · ".join(g.key))}</text>'
+                   f'<rect x="{label_w}" y="{y + 3}" width="{bar_w * g.rate:.1f}" height="{row_h - 8}" fill="#1f6fd1" opacity=".8"/>'
+                   f'<line x1="{label_w + bar_w * lo:.1f}" y1="{y + row_h / 2}" x2="{label_w + bar_w * hi:.1f}" '
+                   f'y2="{y + row_h / 2}" stroke="#1f2328" stroke-width="1.5"/>'
+                   f'<line x1="{label_w + bar_w * lo:.1f}" y1="{y + 6}" x2="{label_w + bar_w * lo:.1f}" y2="{y + row_h - 6}" stroke="#1f2328"/>'
+                   f'<line x1="{label_w + bar_w * hi:.1f}" y1="{y + 6}" x2="{label_w + bar_w * hi:.1f}" y2="{y + row_h - 6}" stroke="#1f2328"/>'
+                   f'<text x="{label_w + bar_w + 8}" y="{y + 14}" font-size="11" fill="#59636e">{g.successes}/{g.n}</text></g>')
+    out.append(f'<text x="{label_w}" y="12" font-size="11" fill="#59636e">success rate (bar) and 95 % Wilson interval '
+               '(whisker)</text></svg>')
+    return "".join(out)
+
+
+def _link(sweep_dir: Path, page_dir: Path, record: dict[str, Any]) -> tuple[str | None, int | None]:
+    rel = record.get("episode_dir")
+    if not rel:
+        return None, None
+    href = Path(os.path.relpath(sweep_dir / rel / EPISODE_PAGE, page_dir)).as_posix()
+    n_steps = record.get("n_steps")
+    if n_steps is None and record.get("steps") is not None:
+        n_steps = len(record["steps"])
+    return href, n_steps
+
+
+def _episode_rows(records: Sequence[dict[str, Any]], sweep_dir: Path, page_dir: Path) -> str:
+    rows = []
+    for r in records:
+        m = r.get("metrics") or {}
+        outcome = outcome_of(r)
+        href, n_steps = _link(sweep_dir, page_dir, r)
+        if n_steps is None:
+            n_steps = m.get("iterations")
+        cls = "ok" if outcome == "correct" else "bad"
+        cost = m.get("cost_usd")
+        data = {"scene": r.get("scene"), "method": method_of(r), "vlm": r.get("vlm"), "robot": r.get("robot"),
+                "outcome": outcome}
+        attrs = " ".join(f'data-{k}="{esc(v)}"' for k, v in data.items())
+        page = f'<a href="{esc(href)}">open</a>' if href else '<span class="muted">no folder</span>'
+        rows.append(
+            f'<tr {attrs}><td>{esc(r.get("scene"))}</td><td>{esc(r.get("robot"))}</td><td>{esc(method_of(r))}</td>'
+            f'<td>{esc(r.get("vlm"))}</td><td class="num">{esc(r.get("seed"))}</td>'
+            f'<td data-v="{esc(outcome)}"><span class="badge {cls}">{esc(outcome)}</span></td>'
+            f'<td>{esc(r.get("answer"))}</td><td>{esc(r.get("termination"))}</td>'
+            f'<td class="num">{esc(n_steps)}</td><td class="num">{_num(m.get("tlp"))}</td>'
+            f'<td class="num">{_num(m.get("pe"))}</td><td class="num">{_num(m.get("oe_deg"), 0)}</td>'
+            f'<td class="num">{esc(m.get("vlm_calls"))}</td>'
+            f'<td class="num" data-v="{cost if cost is not None else -1}">{_num(cost, 4)}</td><td>{page}</td></tr>')
+    return "".join(rows)
+
+
+def _filters(records: Sequence[dict[str, Any]]) -> str:
+    fields = (("scene", "scene", lambda r: r.get("scene")), ("method", "method", method_of),
+              ("vlm", "VLM", lambda r: r.get("vlm")), ("robot", "robot", lambda r: r.get("robot")),
+              ("outcome", "outcome", outcome_of))
+    out = []
+    for field, label, get in fields:
+        values = sorted({str(get(r)) for r in records})
+        options = '<option value="">all</option>' + "".join(f'<option value="{esc(v)}">{esc(v)}</option>' for v in values)
+        out.append(f'<label>{esc(label)} <select data-field="{field}" id="filter-{field}">{options}</select></label>')
+    return ('<div class="filters">' + "".join(out)
+            + f'<span class="muted">showing <b id="shown">{len(records)}</b> of {len(records)} episodes</span></div>')
+
+
+def sweep_page_html(records: Sequence[dict[str, Any]], *, sweep_dir: Path, page_dir: Path | None = None,
+                    title: str | None = None, skipped_lines: int = 0) -> str:
+    """The HTML of a sweep page.
+
+    Args:
+        records: Episode records (results lines) with ``episode_dir`` relative to ``sweep_dir``.
+        sweep_dir: The sweep folder.
+        page_dir: The folder the page will be written to (links are relative to it); ``sweep_dir``
+            by default.
+        title: The page's heading.
+        skipped_lines: Unreadable results lines, reported on the page.
+    """
+    page_dir = page_dir or sweep_dir
+    records = sorted(records, key=lambda r: (str(r.get("scene")), method_of(r), str(r.get("vlm")),
+                                            str(r.get("robot")), r.get("seed") if isinstance(r.get("seed"), int) else 0))
+    by_method = summarise(records, lambda r: (method_of(r), str(r.get("vlm"))))
+    by_scene = summarise(records, lambda r: (str(r.get("scene")), method_of(r), str(r.get("vlm"))))
+    wins = sum(1 for r in records if r.get("success"))
+    note = (f'<p class="note">{skipped_lines} unreadable line(s) of results.jsonl were skipped '
+            '(a sweep killed while writing)</p>' if skipped_lines else "")
+    headers = ("scene", "robot", "method", "VLM", "seed", "outcome", "answer", "ended by", "steps", "TLP [m]",
+               "PE [m]", "OE [deg]", "calls", "cost [USD]", "page")
+    head = "".join(f'<th class="sortable{" num" if h in ("seed", "steps", "TLP [m]", "PE [m]", "OE [deg]", "calls", "cost [USD]") else ""}"'
+                   f' title="click to sort">{esc(h)}</th>' for h in headers)
+    body = (
+        f'<h1>{esc(title or "apvlm sweep")}</h1>'
+        f'<p class="sub">{esc(sweep_dir)} · <span id="episode-count">{len(records)}</span> episode(s), {wins} correct</p>'
+        f'{note}'
+        '<h2>By method</h2><p class="muted">success: answered correctly; interval: Wilson 95 %; OSR: share of '
+        'episodes whose camera came within 0.1 m of the goal; other columns are means over the episodes.</p>'
+        f'{_summary_table(by_method, ("method", "VLM"), table_id="summary-method")}'
+        f'<div class="card chart-card">{_rate_chart(by_method)}</div>'
+        f'<h2>By scene and method</h2>{_summary_table(by_scene, ("scene", "method", "VLM"), table_id="summary-scene")}'
+        f'<div class="card chart-card">{_rate_chart(by_scene)}</div>'
+        '<h2>Episodes</h2><p class="muted">Filter with the menus (or the address: <code>sweep.html?scene=...&amp;outcome=wrong</code>); '
+        'click a column header to sort; “open” shows the episode step by step.</p>'
+        f'{_filters(records)}'
+        f'<table id="episodes"><thead><tr>{head}</tr></thead><tbody>{_episode_rows(records, sweep_dir, page_dir)}</tbody></table>'
+    )
+    return page_html(title=title or f"apvlm sweep: {sweep_dir.name}", body=body, script=_FILTER_JS)
+
+
+def _stale(page: Path, record_file: Path) -> bool:
+    return not page.is_file() or page.stat().st_mtime < record_file.stat().st_mtime
+
+
+def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[dict[str, Any]] | None = None,
+                     episode_pages: bool = True, out: str | Path | None = None) -> Path:
+    """Write ``sweep_dir/sweep.html`` (and each episode's page, when missing or older than its record).
+
+    Args:
+        sweep_dir: A folder written by ``apvlm eval --out`` (``results.jsonl``, ``episodes/``).
+        records: Episode records to show instead of reading ``results.jsonl``; their
+            ``episode_dir`` is relative to ``sweep_dir``.
+        episode_pages: Also write the page of every episode whose folder exists.
+        out: Where to write the sweep page instead.
+
+    Returns:
+        The sweep page's path.
+
+    Raises:
+        ViewerError: No ``records`` were given and there is no ``results.jsonl``.
+    """
+    sweep_dir = Path(sweep_dir)
+    skipped = 0
+    if records is None:
+        records, skipped = load_results(sweep_dir)
+    path = Path(out) if out is not None else sweep_dir / SWEEP_PAGE
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if episode_pages:
+        for r in records:
+            rel = r.get("episode_dir")
+            folder = sweep_dir / rel if rel else None
+            if folder is None or not (folder / "episode.json").is_file():
+                continue
+            page = folder / EPISODE_PAGE
+            if _stale(page, folder / "episode.json"):
+                back = Path(os.path.relpath(path, folder)).as_posix()
+                write_episode_page(folder, embed=False, sweep_link=back)
+    return write_text_atomic(path, sweep_page_html(records, sweep_dir=sweep_dir, page_dir=path.parent,
+                                                         skipped_lines=skipped))
