@@ -1,8 +1,9 @@
-"""Median per-stage times of the simulated world, printed as JSON.
+"""``apvlm bench``: median per-stage times of the simulated world, as JSON.
 
 Stages: building a world, RGB / depth / segmentation renders at the camera's size, one IK solve
 for a reachable camera pose (from the current configuration), one collision check of a
-configuration, and a full checked plan (IK plus path checks). Run: `make bench`.
+configuration, and a full checked plan (IK plus path checks). Also run by
+``benchmarks/world_stages.py``.
 """
 
 from __future__ import annotations
@@ -51,5 +52,6 @@ def bench(robot: str, repeats: int = 30) -> dict:
     return result
 
 
-if __name__ == "__main__":
-    print(json.dumps([bench("panda"), bench("ur5e")], indent=2))
+def main() -> str:
+    """Both robots' timings as a JSON text."""
+    return json.dumps([bench("panda"), bench("ur5e")], indent=2)

@@ -118,6 +118,13 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from apvlm.bench import main as bench_main
+
+    print(bench_main())
+    return 0
+
+
 def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     from apvlm.actions import ACTION_SPACES
 
@@ -176,6 +183,9 @@ def _parser() -> argparse.ArgumentParser:
     report = sub.add_parser("report", help="tables (Markdown, CSV, LaTeX) and plots of a sweep folder")
     report.add_argument("folder")
     report.set_defaults(func=_cmd_report)
+
+    bench = sub.add_parser("bench", help="per-stage timings of the simulated world, as JSON")
+    bench.set_defaults(func=_cmd_bench)
 
     demo = sub.add_parser("demo", help="one oracle episode on the inclined-mug scene, no API key needed")
     demo.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
