@@ -133,11 +133,11 @@ def _ticks(frame: _Frame, axes: tuple[int, int]) -> list[str]:
             if k == 0:
                 out.append(f'<line x1="{x:.1f}" y1="{frame.top}" x2="{x:.1f}" y2="{y:.1f}" class="gl"/>')
                 if strong:
-                    out.append(f'<text x="{x:.1f}" y="{y + 14:.1f}" class="tick" text-anchor="middle">{v:.1f}</text>')
+                    out.append(f'<text x="{x:.1f}" y="{y + 14:.1f}" class="tick" text-anchor="middle">{round(v, 1) + 0.0:.1f}</text>')
             else:
                 out.append(f'<line x1="{frame.left}" y1="{y:.1f}" x2="{frame.width - frame.right}" y2="{y:.1f}" class="gl"/>')
                 if strong:
-                    out.append(f'<text x="{x - 4:.1f}" y="{y + 4:.1f}" class="tick" text-anchor="end">{v:.1f}</text>')
+                    out.append(f'<text x="{x - 4:.1f}" y="{y + 4:.1f}" class="tick" text-anchor="end">{round(v, 1) + 0.0:.1f}</text>')
     h, v = axes
     out.append(f'<text x="{frame.left + (frame.width - frame.left - frame.right) / 2:.0f}" y="{frame.height - 6}" '
                f'class="axis" text-anchor="middle">{_AXIS_NAMES[h]} [m], {_AXIS_HINTS[h]}</text>')
