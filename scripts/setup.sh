@@ -20,6 +20,16 @@ if ! have_lib libEGL.so.1 || ! have_lib libEGL_mesa.so.0 || ! have_lib libGL.so.
   fi
 fi
 
+# The viewer's tests open the pages in Debian's headless Chromium.
+if [ "${APVLM_NO_BROWSER:-0}" != 1 ] && ! command -v chromium >/dev/null; then
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
+    echo "setup: installing chromium (for the viewer's browser tests)"
+    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+  else
+    echo "setup: the viewer's tests need chromium: sudo apt-get install chromium (or set APVLM_NO_BROWSER=1)" >&2
+  fi
+fi
+
 if [ ! -x "$VENV/bin/python" ]; then
   echo "setup: creating $VENV"
   "$PYTHON" -m venv "$VENV"

@@ -25,7 +25,15 @@ from typing import Any, Literal
 
 import numpy as np
 
-from apvlm.actions import Action, ActionError, ActionSpace, action_from_reply, candidate_actions, make_grid
+from apvlm.actions import (
+    Action,
+    ActionError,
+    ActionSpace,
+    action_from_reply,
+    action_space,
+    candidate_actions,
+    make_grid,
+)
 from apvlm.eval.metrics import oracle_hit, orientation_error_deg, position_error, total_length
 from apvlm.grid import Grid
 from apvlm.knowledge import Knowledge, Visit
@@ -35,7 +43,7 @@ from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_
 from apvlm.world.base import Observation
 from apvlm.world.sim.world import SimWorld
 
-__all__ = ["AgentConfig", "Step", "Episode", "run_episode", "describe_action_space"]
+__all__ = ["AgentConfig", "Step", "Episode", "run_episode", "describe_action_space", "reply_models"]
 
 
 @dataclass(frozen=True)
@@ -146,13 +154,24 @@ def describe_action_space(space: ActionSpace, grid: Grid) -> str:
     return f"{where} {answer}".strip()
 
 
+def reply_models(space: ActionSpace, grid: Grid) -> tuple[type, type]:
+    """The (policy, one-call) reply models of a moving action space: only the fields it allows,
+    the vertex labels the camera may go to, or the cube's bounds in grid units."""
+    kwargs: dict[str, Any] = dict(target=space.target, rotations=space.rotations,
+                                  rotation_deg=int(round(space.rotation_deg)))
+    if space.target == "vertex":
+        kwargs["vertices"] = sorted({a.vertex for a in candidate_actions(space, grid)})
+    else:
+        nx, ny, nz = grid.shape
+        kwargs["point_bounds"] = [(0.0, nx - 1.0), (0.0, ny - 1.0), (0.0, nz - 1.0)]
+    return policy_reply_model(**kwargs), one_call_reply_model(**kwargs)
+
+
 class _Agent:
     """The state of one episode (see :func:`run_episode`)."""
 
     def __init__(self, world: SimWorld, client: VLMClient, config: AgentConfig, *,
                  on_step: Callable[[Step], None] | None) -> None:
-        from apvlm.actions import action_space
-
         self.world = world
         self.client = client
         self.config = config
@@ -166,15 +185,7 @@ class _Agent:
         query = world.scene.query
         self.query = query
         if self.grid is not None:
-            kwargs = dict(target=self.space.target, rotations=self.space.rotations,
-                          rotation_deg=int(round(self.space.rotation_deg)))
-            if self.space.target == "vertex":
-                kwargs["vertices"] = [v.label for v in self.grid.vertices if v.index[2] >= 0]
-            else:
-                nx, ny, nz = self.grid.shape
-                kwargs["point_bounds"] = [(0.0, nx - 1.0), (0.0, ny - 1.0), (0.0, nz - 1.0)]
-            self.policy_model = policy_reply_model(**kwargs)
-            self.one_call_model = one_call_reply_model(**kwargs)
+            self.policy_model, self.one_call_model = reply_models(self.space, self.grid)
             self.space_text = describe_action_space(self.space, self.grid)
 
     # -- VLM calls ------------------------------------------------------------------------------
@@ -289,15 +300,8 @@ class _Agent:
             step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
             steps.append(step)
             last = t == self.config.max_iterations - 1
-            needs_overlay = self.space.moves and not last
-            if needs_overlay or one_call:
-                eo = self.observer.observe(
-                    obs.rgb, obs.intrinsics, obs.T_base_cam, labels=self.space.labels,
-                    camera_position_base=obs.T_base_cam[:3, 3],
-                    visited_vertex_ids=self._visited_vertex_ids(),
-                )
-                step.overlay, step.overlay_source = eo.image, eo.source
             if one_call and not last:
+                self._enhance(step)
                 record, reply = self._decide(step, home, "", one_call=True)
                 verdict = reply
             else:
@@ -320,6 +324,8 @@ class _Agent:
             if last:
                 step.outcome = "max_iterations"
                 break
+            if step.overlay is None:  # drawn only now that the policy will see it
+                self._enhance(step)
             self._act(step, home, first_reply=getattr(reply, "action", None) if one_call else None)
             if len(step.camera_path):
                 trajectory.extend(step.camera_path[1:])
@@ -340,6 +346,15 @@ class _Agent:
             trajectory=trajectory,
             metrics=self._metrics(trajectory, steps),
         )
+
+    def _enhance(self, step: Step) -> None:
+        """The Enhanced Observation of the step's view: the grid drawn over it."""
+        obs = step.observation
+        eo = self.observer.observe(
+            obs.rgb, obs.intrinsics, obs.T_base_cam, labels=self.space.labels,
+            camera_position_base=obs.T_base_cam[:3, 3], visited_vertex_ids=self._visited_vertex_ids(),
+        )
+        step.overlay, step.overlay_source = eo.image, eo.source
 
     def _visited_vertex_ids(self) -> tuple[int, ...]:
         if self.grid is None:

@@ -60,8 +60,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
         out=Path(args.out) if args.out else Path("runs") / f"{Path(args.scene).stem}_{args.action_space}_{args.seed}",
         base_url=args.base_url,
     )
-    run_one(options)
+    _, record = run_one(options)
+    _look(record.parent, video=args.video, fps=args.video_fps, rerun=args.rerun)
     return 0
+
+
+def _look(folder: Path, *, video: bool = False, fps: int = 15, rerun: bool = False) -> None:
+    """Write the episode page (and the video and rerun recording when asked) of an episode folder."""
+    from apvlm.viewer import write_episode_page
+
+    print(f"page: {write_episode_page(folder)}")
+    if video:
+        from apvlm.video import render_episode_video
+
+        result = render_episode_video(folder, fps=fps)
+        print(f"video: {result.path} ({result.frames} frames at {result.fps} fps)")
+    if rerun:
+        from apvlm.rerun_export import write_rerun_recording
+
+        print(f"rerun recording: {write_rerun_recording(folder)}")
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -73,6 +90,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     run_one(RunOptions(scene="mug_inclined", robot=args.robot, vlm="oracle", seed=0,
                        agent=AgentConfig(action_space="3Dx"), out=Path(args.out)))
     print(f"views and overlays: {Path(args.out).resolve()}/step_*_view.png, step_*_overlay.png")
+    _look(Path(args.out))
     return 0
 
 
@@ -98,8 +116,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     print(f"apvlm eval: {outcome.finished} episode(s) run now, {outcome.skipped_done} done before, "
           f"{outcome.failed} failed; {done} of {outcome.total} recorded in {outcome.results}")
     if done:
+        from apvlm.viewer import write_sweep_page
+
         written = write_report(args.out)
-        print(f"apvlm eval: summary in {written['markdown']} and {written['csv']}")
+        print(f"apvlm eval: summary in {written['markdown']} and {written['csv']}; "
+              f"browse it in {write_sweep_page(args.out)}")
     if outcome.failed:
         print(f"apvlm eval: {outcome.failed} episode(s) failed (see {Path(args.out) / 'errors.jsonl'}); "
               "rerun the same command to retry them", file=sys.stderr)
@@ -110,11 +131,18 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 def _cmd_report(args: argparse.Namespace) -> int:
     from apvlm.eval.report import write_report
 
-    written = write_report(args.folder)
+    from apvlm.viewer import write_sweep_page
+
+    folder = Path(args.folder)
+    if (folder / "episode.json").exists():  # one episode's folder
+        _look(folder)
+        return 0
+    written = write_report(folder)
     for kind in ("markdown", "csv", "latex"):
         print(f"{kind}: {written[kind]}")
     for plot in written["plots"]:
         print(f"plot: {plot}")
+    print(f"page: {write_sweep_page(folder)}")
     return 0
 
 
@@ -162,6 +190,9 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--base-url", help="API root for openai-compatible (and to override a provider's)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--out", help="episode folder (default runs/<scene>_<space>_<seed>)")
+    run.add_argument("--video", action="store_true", help="also write episode.mp4 (GIF without an encoder)")
+    run.add_argument("--video-fps", type=int, default=15)
+    run.add_argument("--rerun", action="store_true", help="also write episode.rrd (needs apvlm[rerun])")
     _add_agent_arguments(run)
     run.set_defaults(func=_cmd_run)
 
@@ -180,7 +211,8 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True, help="sweep folder; rerun with the same folder to resume")
     ev.set_defaults(func=_cmd_eval)
 
-    report = sub.add_parser("report", help="tables (Markdown, CSV, LaTeX) and plots of a sweep folder")
+    report = sub.add_parser("report", help="tables (Markdown, CSV, LaTeX), plots and pages of a sweep "
+                            "folder, or the page of an episode folder")
     report.add_argument("folder")
     report.set_defaults(func=_cmd_report)
 

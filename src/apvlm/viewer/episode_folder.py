@@ -57,7 +57,8 @@ def _reply_format(prompt_name: str, action_space: str | None) -> str | None:
     """The ``$reply_format`` text the client added, from the reply model of this prompt."""
     try:
         from apvlm.actions import action_space as space_named, make_grid
-        from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
+        from apvlm.agent import reply_models
+        from apvlm.vlm.replies import AnalyzerReply
         from apvlm.vlm.schema import reply_format_text
 
         if prompt_name == "analyzer":
@@ -68,15 +69,8 @@ def _reply_format(prompt_name: str, action_space: str | None) -> str | None:
         grid = make_grid(space)
         if grid is None:
             return None
-        # The same arguments as the agent's reply models (apvlm.agent._Agent.__init__).
-        kwargs: dict[str, Any] = dict(target=space.target, rotations=space.rotations,
-                                      rotation_deg=int(round(space.rotation_deg)))
-        if space.target == "vertex":
-            kwargs["vertices"] = [v.label for v in grid.vertices]
-        else:
-            nx, ny, nz = grid.shape
-            kwargs["point_bounds"] = [(0.0, nx - 1.0), (0.0, ny - 1.0), (0.0, nz - 1.0)]
-        model = policy_reply_model(**kwargs) if prompt_name == "policy" else one_call_reply_model(**kwargs)
+        policy, one_call = reply_models(space, grid)
+        model = policy if prompt_name == "policy" else one_call
         return reply_format_text(model)
     except Exception:  # noqa: BLE001 - a reply model we cannot rebuild leaves a placeholder, not a crash
         return None

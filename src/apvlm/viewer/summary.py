@@ -1,8 +1,4 @@
-"""Sweep summaries for the sweep page: success rates with Wilson intervals, means of the metrics.
-
-:func:`wilson_interval` has the signature of :func:`apvlm.eval.stats.wilson_interval` (the sweep
-reports' own) so that either can replace the other; this one keeps the viewer usable on its own.
-"""
+"""Sweep summaries for the sweep page: success rates with Wilson intervals, means of the metrics."""
 
 from __future__ import annotations
 
@@ -11,26 +7,9 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["GroupSummary", "wilson_interval", "summarise", "method_of"]
+from apvlm.eval.stats import wilson_interval
 
-
-def wilson_interval(successes: int, n: int, *, z: float = 1.959964) -> tuple[float, float]:
-    """Wilson score interval (95 % by default) of the rate ``successes / n``; (0, 1) when n is 0.
-
-    Args:
-        successes: Number of successes, in [0, n].
-        n: Number of trials.
-        z: Standard normal quantile of the interval (1.96 for 95 %).
-    """
-    if n <= 0:
-        return 0.0, 1.0
-    if not 0 <= successes <= n:
-        raise ValueError(f"successes must lie in [0, {n}], got {successes}")
-    p = successes / n
-    d = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / d
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return max(0.0, centre - half), min(1.0, centre + half)
+__all__ = ["GroupSummary", "summarise", "method_of"]
 
 
 def method_of(record: dict[str, Any]) -> str:
