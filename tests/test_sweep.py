@@ -145,3 +145,16 @@ def test_a_failing_episode_is_logged_and_the_others_finish(tmp_path):
     assert outcome.finished == 1 and outcome.failed == 1
     errors = [json.loads(line) for line in (tmp_path / "errors.jsonl").read_text().splitlines()]
     assert errors[0]["key"] == jobs[1].key and "no_such_scene" in errors[0]["error"]
+
+
+def test_cost_estimate_bounds_scale_with_the_sweep():
+    from apvlm.eval.estimate import estimate_cost
+
+    (gpt,) = estimate_cost(protocol_jobs("table1", vlm="openai:gpt-4o"))
+    assert gpt.episodes == 160 and 0 < gpt.low_usd < gpt.high_usd
+    (half,) = estimate_cost(protocol_jobs("table1", vlm="openai:gpt-4o", trials=5))
+    assert half.high_usd == pytest.approx(gpt.high_usd / 2)
+    (oracle,) = estimate_cost(protocol_jobs("table1", vlm="oracle"))
+    assert oracle.high_usd == 0.0
+    (unknown,) = estimate_cost(protocol_jobs("exp2", vlm="openai-compatible:my-model"))
+    assert unknown.high_usd is None

@@ -108,6 +108,18 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials)) if v}
         jobs = spec.model_copy(update=updates).jobs()
     options = {"base_url": args.base_url} if args.base_url else {}
+    if args.dry_run:
+        from apvlm.eval.estimate import estimate_cost
+        from apvlm.eval.results import ResultsFile
+
+        done = ResultsFile(Path(args.out) / "results.jsonl").done_keys()
+        todo = [j for j in jobs if j.key not in done]
+        print(f"apvlm eval --dry-run: {len(jobs)} episodes, {len(jobs) - len(todo)} already done in {args.out}")
+        for e in estimate_cost(todo):
+            cost = ("no price for this model (see apvlm.vlm.usage)" if e.low_usd is None
+                    else f"${e.low_usd:.2f} to ${e.high_usd:.2f}")
+            print(f"  {e.vlm}: {e.episodes} episode(s) to run, estimated {cost}")
+        return 0
     print(f"apvlm eval: {len(jobs)} episodes into {args.out} ({args.executor}, {args.workers} worker(s))")
     outcome = run_sweep(jobs, args.out, workers=args.workers, executor=args.executor, address=args.address,
                         client_options=options, budget_usd=args.budget_usd, progress=not args.no_progress,
@@ -208,6 +220,7 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     ev.add_argument("--budget-usd", type=float, help="stop starting episodes once this much is spent")
     ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--dry-run", action="store_true", help="list what would run and estimate its cost; run nothing")
     ev.add_argument("--out", required=True, help="sweep folder; rerun with the same folder to resume")
     ev.set_defaults(func=_cmd_eval)
 
