@@ -34,7 +34,7 @@ from apvlm.actions import (
     candidate_actions,
     make_grid,
 )
-from apvlm.eval.metrics import oracle_hit, orientation_error_deg, position_error, total_length
+from apvlm.eval.metrics import episode_metrics
 from apvlm.grid import Grid
 from apvlm.knowledge import Knowledge, Visit
 from apvlm.overlay import EnhancedObserver
@@ -344,7 +344,7 @@ class _Agent:
             success=self.world.scene.accepts(best_answer),
             termination=termination,
             trajectory=trajectory,
-            metrics=self._metrics(trajectory, steps),
+            metrics=episode_metrics(self.world, trajectory, steps),
         )
 
     def _enhance(self, step: Step) -> None:
@@ -380,27 +380,6 @@ class _Agent:
             confidence=analysis.confidence if analysis else 0.0,
             reasoning=analysis.reasoning if analysis else "",
         ))
-
-    def _metrics(self, trajectory: np.ndarray, steps: list[Step]) -> dict[str, Any]:
-        T_final = self.world.T_base_cam
-        T_goal = self.world.T_base_goal
-        calls = [c for s in steps for c in s.calls]
-        tokens_in = sum(c.tokens_in or 0 for c in calls)
-        tokens_out = sum(c.tokens_out or 0 for c in calls)
-        costs = [c.cost_usd for c in calls]
-        return {
-            "tlp": total_length(trajectory),
-            "pe": position_error(T_final, T_goal),
-            "oe_deg": orientation_error_deg(T_final, T_goal),
-            "oracle_hit": oracle_hit(trajectory, T_goal),
-            "iterations": len(steps),
-            "moves": sum(1 for s in steps if s.action is not None),
-            "vlm_calls": len(calls),
-            "tokens_in": tokens_in,
-            "tokens_out": tokens_out,
-            "cost_usd": None if any(c is None for c in costs) and calls else float(sum(c or 0 for c in costs)),
-            "duration_s": float(sum(s.motion["duration"] for s in steps if s.motion)),
-        }
 
 
 def run_episode(world: SimWorld, client: VLMClient, config: AgentConfig = AgentConfig(), *,

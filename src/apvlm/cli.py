@@ -59,6 +59,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         agent=_agent_config(args),
         out=Path(args.out) if args.out else Path("runs") / f"{Path(args.scene).stem}_{args.action_space}_{args.seed}",
         base_url=args.base_url,
+        llm=args.llm,
     )
     _, record = run_one(options)
     _look(record.parent, video=args.video, fps=args.video_fps, rerun=args.rerun)
@@ -167,8 +168,10 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     from apvlm.actions import ACTION_SPACES
+    from apvlm.baselines import BASELINES
 
-    parser.add_argument("--action-space", default="3Dx", choices=list(ACTION_SPACES), help="default 3Dx")
+    parser.add_argument("--action-space", default="3Dx", choices=[*ACTION_SPACES, *BASELINES],
+                        help="an AP-VLM action space, or a baseline (TGCSR, NBV); default 3Dx")
     parser.add_argument("--mode", default="two-call", choices=["two-call", "one-call"])
     parser.add_argument("--max-iterations", type=int, default=10)
     parser.add_argument("--confidence", type=float, default=0.7, help="answer threshold (default 0.7)")
@@ -200,6 +203,7 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--vlm", default="oracle", help="oracle, random, human, replay:DIR, openai:MODEL, "
                      "anthropic:MODEL, gemini:MODEL, ollama:MODEL, openai-compatible:MODEL (default oracle)")
     run.add_argument("--base-url", help="API root for openai-compatible (and to override a provider's)")
+    run.add_argument("--llm", help="TGCSR's language model (default: the --vlm model)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--out", help="episode folder (default runs/<scene>_<space>_<seed>)")
     run.add_argument("--video", action="store_true", help="also write episode.mp4 (GIF without an encoder)")

@@ -18,6 +18,8 @@ import numpy as np
 
 from apvlm.actions import action_space, make_grid
 from apvlm.agent import AgentConfig, Episode, Step, run_episode
+from apvlm.baselines import baseline_client, is_baseline, run_method
+from apvlm.errors import ConfigError
 from apvlm.record import _pose, write_episode
 from apvlm.scene import load_scene
 from apvlm.vlm import VLMClient, make_client
@@ -40,6 +42,7 @@ class RunOptions:
     agent: AgentConfig = AgentConfig()
     out: Path = Path("runs/episode")
     base_url: str | None = None
+    llm: str | None = None
     client_options: tuple[tuple[str, Any], ...] = ()
 
 
@@ -83,27 +86,55 @@ def summary(episode: Episode, *, scene: str, spec: str) -> str:
     verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
     cost = "cost unknown (model not in the price table)" if m["cost_usd"] is None else f"${m['cost_usd']:.4f}"
     answer = f"'{episode.answer}'" if episode.answer else "none"
-    return (f"{scene} with {spec} ({episode.config.action_space}, {episode.config.mode}): answer {answer} "
+    method = episode.config.action_space
+    how = method if is_baseline(method) else f"{method}, {episode.config.mode}"
+    return (f"{scene} with {spec} ({how}): answer {answer} "
             f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
             f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
             f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
             f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}.")
 
 
+def _clients(options: RunOptions, world: SimWorld) -> tuple[VLMClient, VLMClient | None]:
+    """The VLM client (and TGCSR's separate language model, when ``--llm`` names one)."""
+    method = options.agent.action_space
+    extra = dict(options.client_options)
+    client = None
+    if is_baseline(method):
+        client = baseline_client(method, options.vlm, world, seed=options.seed)
+    if client is None:
+        client = episode_client(options.vlm, world, options.agent, seed=options.seed, base_url=options.base_url,
+                                **extra)
+        if options.vlm not in GROUND_TRUTH_SPECS:
+            client.preflight()
+    llm = None
+    if options.llm and options.llm != options.vlm:
+        llm = (baseline_client(method, options.llm, world, seed=options.seed) if is_baseline(method) else None) \
+            or make_client(options.llm, base_url=options.base_url, **extra)
+        if options.llm not in GROUND_TRUTH_SPECS:
+            llm.preflight()
+    return client, llm
+
+
 def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient | None = None) -> tuple[Episode, Path]:
-    """Run and record one episode; returns it and the path of its ``episode.json``."""
+    """Run and record one episode (AP-VLM or a baseline); returns it and the path of its ``episode.json``."""
     scene = load_scene(options.scene)
-    action_space(options.agent.action_space)  # fail on a bad name before building anything
+    method = options.agent.action_space
+    if not is_baseline(method):
+        action_space(method)  # fail on a bad name before building anything
+    if options.llm and method != "TGCSR":
+        raise ConfigError(f"--llm is TGCSR's language model; {method} takes none")
     with SimWorld(scene, options.robot, seed=options.seed) as world:
+        llm = None
         if client is None:
-            client = episode_client(options.vlm, world, options.agent, seed=options.seed,
-                                    base_url=options.base_url, **dict(options.client_options))
-            if options.vlm not in GROUND_TRUTH_SPECS:
-                client.preflight()
-        print(f"{scene.name}: {scene.query} (robot {options.robot}, {options.agent.action_space}, "
+            client, llm = _clients(options, world)
+        print(f"{scene.name}: {scene.query} (robot {options.robot}, {method}, "
               f"vlm {options.vlm}, seed {options.seed})", file=out)
         start = time.perf_counter()
-        episode = run_episode(world, client, options.agent, on_step=_print_step(out))
+        if is_baseline(method):
+            episode = run_method(method, world, client, options.agent, llm_client=llm, on_step=_print_step(out))
+        else:
+            episode = run_episode(world, client, options.agent, on_step=_print_step(out))
         wall = time.perf_counter() - start
         meta = {
             "scene": scene.name,
@@ -113,6 +144,7 @@ def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient 
             "home": _pose(world.T_base_home),
             "goal": _pose(world.T_base_goal),
             "answers": list(scene.answers),
+            "llm": options.llm,
             "wall_time_s": round(wall, 3),
         }
         path = write_episode(episode, options.out, meta=meta)

@@ -24,14 +24,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from apvlm.errors import ConfigError
-from apvlm.eval.metrics import oracle_hit, orientation_error_deg, position_error, total_length
 
 if TYPE_CHECKING:
     from apvlm.agent import AgentConfig, Episode, Step
     from apvlm.vlm import VLMClient
     from apvlm.world.sim.world import SimWorld
 
-__all__ = ["BASELINES", "is_baseline", "run_method", "baseline_client", "episode_metrics",
+__all__ = ["BASELINES", "is_baseline", "run_method", "baseline_client",
            "run_tgcsr", "TGCSRConfig", "run_nbv", "NBVConfig"]
 
 BASELINES = ("TGCSR", "NBV")
@@ -56,33 +55,6 @@ def is_baseline(name: str) -> bool:
 def _check(name: str) -> None:
     if name not in BASELINES:
         raise ConfigError(f"unknown baseline {name!r}; choose one of {' '.join(BASELINES)}")
-
-
-def episode_metrics(world: SimWorld, trajectory: np.ndarray, steps: list[Step]) -> dict[str, Any]:
-    """The metrics dict of an episode, with the same keys and meaning as AP-VLM's.
-
-    Args:
-        world: The world after the episode (its camera pose is the final one).
-        trajectory: (N, 3) camera positions along the executed path [m], home first.
-        steps: The episode's steps (their calls are counted).
-    """
-    T_final = world.T_base_cam
-    T_goal = world.T_base_goal
-    calls = [c for s in steps for c in s.calls]
-    costs = [c.cost_usd for c in calls]
-    return {
-        "tlp": total_length(trajectory),
-        "pe": position_error(T_final, T_goal),
-        "oe_deg": orientation_error_deg(T_final, T_goal),
-        "oracle_hit": oracle_hit(trajectory, T_goal),
-        "iterations": len(steps),
-        "moves": sum(1 for s in steps if s.action is not None),
-        "vlm_calls": len(calls),
-        "tokens_in": sum(c.tokens_in or 0 for c in calls),
-        "tokens_out": sum(c.tokens_out or 0 for c in calls),
-        "cost_usd": None if any(c is None for c in costs) and calls else float(sum(c or 0 for c in costs)),
-        "duration_s": float(sum(s.motion["duration"] for s in steps if s.motion)),
-    }
 
 
 def baseline_client(name: str, spec: str, world: SimWorld, *, seed: int = 0, nbv_space: str = "3Dx",

@@ -35,7 +35,7 @@ import numpy as np
 
 from apvlm.actions import Action, action_space, candidate_actions, make_grid
 from apvlm.agent import AgentConfig, Episode, Step
-from apvlm.baselines import episode_metrics
+from apvlm.eval.metrics import episode_metrics
 from apvlm.baselines.voxels import Box, VoxelMap, ray_box_interval
 from apvlm.camera import Intrinsics
 from apvlm.vlm import Request, VLMClient

@@ -38,7 +38,7 @@ import numpy as np
 from pydantic import BeforeValidator, Field
 
 from apvlm.agent import AgentConfig, Episode, Step
-from apvlm.baselines import episode_metrics
+from apvlm.eval.metrics import episode_metrics
 from apvlm.geometry import look_at_rotation, make_transform
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, ReplyModel

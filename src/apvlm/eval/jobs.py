@@ -34,11 +34,11 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from apvlm.actions import ACTION_SPACES
+from apvlm.baselines import BASELINES
 from apvlm.errors import ConfigError
 
 __all__ = ["Job", "METHODS", "BASELINES", "PROTOCOLS", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
 
-BASELINES = ("TGCSR", "NBV")
 METHODS = (*ACTION_SPACES, *BASELINES)
 
 

@@ -10,15 +10,27 @@ Per episode (aggregates over episodes are the sweep's business):
   orientation and the goal view's, computed on rotation matrices so that q and -q agree.
 - **oracle hit** (for OSR): whether any camera position along the path (home included) came
   within ``margin`` (paper: 0.1 m) of the goal position.
+
+:func:`episode_metrics` gathers them, with the episode's counts (iterations, moves, VLM calls,
+tokens, cost, motion time), for AP-VLM and the baselines alike.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 import numpy as np
 
 from apvlm.geometry import path_length, rotation_angle
 
-__all__ = ["OSR_MARGIN_M", "total_length", "position_error", "orientation_error_deg", "oracle_hit"]
+__all__ = [
+    "OSR_MARGIN_M",
+    "total_length",
+    "position_error",
+    "orientation_error_deg",
+    "oracle_hit",
+    "episode_metrics",
+]
 
 OSR_MARGIN_M = 0.1
 
@@ -44,3 +56,30 @@ def oracle_hit(camera_path: np.ndarray, T_base_goal: np.ndarray, *, margin: floa
     if len(points) == 0:
         return False
     return bool(np.min(np.linalg.norm(points - np.asarray(T_base_goal)[:3, 3], axis=1)) <= margin)
+
+
+def episode_metrics(world: Any, trajectory: np.ndarray, steps: list[Any]) -> dict[str, Any]:
+    """The metrics dict of an episode, with the same keys and meaning as AP-VLM's.
+
+    Args:
+        world: The world after the episode (its camera pose is the final one, and its goal view).
+        trajectory: (N, 3) camera positions along the executed path [m], home first.
+        steps: The episode's steps (:class:`apvlm.agent.Step`; their calls and motions are counted).
+    """
+    T_final = world.T_base_cam
+    T_goal = world.T_base_goal
+    calls = [c for s in steps for c in s.calls]
+    costs = [c.cost_usd for c in calls]
+    return {
+        "tlp": total_length(trajectory),
+        "pe": position_error(T_final, T_goal),
+        "oe_deg": orientation_error_deg(T_final, T_goal),
+        "oracle_hit": oracle_hit(trajectory, T_goal),
+        "iterations": len(steps),
+        "moves": sum(1 for s in steps if s.action is not None),
+        "vlm_calls": len(calls),
+        "tokens_in": sum(c.tokens_in or 0 for c in calls),
+        "tokens_out": sum(c.tokens_out or 0 for c in calls),
+        "cost_usd": None if any(c is None for c in costs) and calls else float(sum(c or 0 for c in costs)),
+        "duration_s": float(sum(s.motion["duration"] for s in steps if s.motion)),
+    }
