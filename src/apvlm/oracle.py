@@ -157,14 +157,21 @@ class GroundTruthTransport:
         self.space = space
         self.analyzer = OracleAnalyzer(world)
         self._seen = Knowledge()
-        self.policy = None
-        if grid is not None and space.moves:
-            self.policy = (OraclePolicy(world, space, grid) if kind == "oracle"
-                           else RandomPolicy(world, space, grid, rng if rng is not None else np.random.default_rng(0)))
+        self._grid = grid
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._policy: OraclePolicy | RandomPolicy | None = None
+
+    @property
+    def policy(self) -> OraclePolicy | RandomPolicy | None:
+        """Built on first use: an analyzer-only run (NBV) never pays for the look-ahead renderer."""
+        if self._policy is None and self._grid is not None and self.space.moves:
+            self._policy = (OraclePolicy(self.world, self.space, self._grid) if self.backend == "oracle"
+                            else RandomPolicy(self.world, self.space, self._grid, self._rng))
+        return self._policy
 
     def close(self) -> None:
-        if self.policy is not None:
-            self.policy.close()
+        if self._policy is not None:
+            self._policy.close()
 
     def preflight(self, *, timeout_s: float) -> None:
         return None
