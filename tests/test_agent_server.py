@@ -75,3 +75,13 @@ def test_garbage_and_server_errors_end_cleanly(server, world):
     assert episode.steps[0].outcome == "no_action: policy call invalid_reply"
     assert all(s.action is None for s in episode.steps)
     assert episode.metrics["tlp"] == 0.0
+
+
+def test_an_answer_below_the_threshold_is_no_success(server, world):
+    world.go_home()
+    server.script = [_analyzer(True, "a small green cube", 0.5), _policy("(2; 2; 3)"),
+                     _analyzer(True, "a small green cube", 0.6)]
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD", max_iterations=2))
+    assert episode.termination == "max_iterations"
+    assert not episode.success and episode.answer == "" and episode.confidence == 0.0
+    assert episode.best_guess == "a small green cube"

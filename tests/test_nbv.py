@@ -115,7 +115,7 @@ def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
     episode = run_method("NBV", far_wall, baseline_client("NBV", "oracle", far_wall), AgentConfig())
     assert episode.config.action_space == "NBV"
     expected = {"tlp", "pe", "oe_deg", "oracle_hit", "iterations", "moves", "vlm_calls", "tokens_in", "tokens_out",
-                "cost_usd", "duration_s"}
+                "cost_usd", "unpriced_calls", "cache_hits", "duration_s"}
     assert set(episode.metrics) == expected
     assert episode.metrics["tlp"] > 0 and episode.metrics["moves"] >= 1
     assert episode.metrics["vlm_calls"] == len(episode.steps)  # one analyzer call per view

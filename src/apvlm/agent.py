@@ -43,7 +43,15 @@ from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_
 from apvlm.world.base import Observation
 from apvlm.world.sim.world import SimWorld
 
-__all__ = ["AgentConfig", "Step", "Episode", "run_episode", "describe_action_space", "reply_models"]
+__all__ = [
+    "AgentConfig",
+    "Step",
+    "Episode",
+    "conclude",
+    "run_episode",
+    "describe_action_space",
+    "reply_models",
+]
 
 
 @dataclass(frozen=True)
@@ -104,7 +112,17 @@ class Step:
 
 @dataclass
 class Episode:
-    """A finished episode: its steps, answer, termination and metrics."""
+    """A finished episode: its steps, answer, termination and metrics.
+
+    Attributes:
+        answer: The final answer: the one that ended the episode with a confidence at or above the
+            threshold (``termination == "answered"``); empty otherwise.
+        confidence: Its confidence.
+        success: Whether the final answer matches one of the scene's accepted answers. An episode
+            that never reached the threshold has no final answer and does not succeed.
+        best_guess: The most confident answer given at all, even below the threshold (for
+            analysis only; it never counts as success).
+    """
 
     query: str
     config: AgentConfig
@@ -115,6 +133,30 @@ class Episode:
     termination: str
     trajectory: np.ndarray
     metrics: dict[str, Any]
+    best_guess: str = ""
+
+
+def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[Step], trajectory: np.ndarray,
+             termination: str, answer: str = "", confidence: float = 0.0, best_guess: str = "",
+             extra_metrics: dict[str, Any] | None = None) -> Episode:
+    """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
+
+    ``answer`` counts only when ``termination`` is ``answered`` (see :class:`Episode`).
+    """
+    final = answer if termination == "answered" else ""
+    trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
+    return Episode(
+        query=query,
+        config=config,
+        steps=steps,
+        answer=final,
+        confidence=confidence if final else 0.0,
+        success=bool(final) and world.scene.accepts(final),
+        termination=termination,
+        trajectory=trajectory,
+        metrics={**episode_metrics(world, trajectory, steps), **(extra_metrics or {})},
+        best_guess=best_guess or final,
+    )
 
 
 def describe_action_space(space: ActionSpace, grid: Grid) -> str:
@@ -294,6 +336,7 @@ class _Agent:
         steps: list[Step] = []
         trajectory = [self.world.T_base_cam[:3, 3]]
         best_answer, best_confidence = "", 0.0
+        final_answer, final_confidence = "", 0.0
         termination = "max_iterations"
         one_call = self.config.mode == "one-call" and self.space.moves
         for t in range(self.config.max_iterations):
@@ -314,8 +357,8 @@ class _Agent:
             if verdict is not None and verdict.answerable and verdict.answer and verdict.confidence >= best_confidence:
                 best_answer, best_confidence = verdict.answer, verdict.confidence
             if verdict is not None and verdict.answerable and verdict.confidence >= self.config.confidence_threshold:
-                step.outcome = "answered"
-                termination = "answered"
+                step.outcome = termination = "answered"
+                final_answer, final_confidence = verdict.answer, verdict.confidence
                 break
             if not self.space.moves:
                 step.outcome = "no_active_perception"
@@ -334,18 +377,9 @@ class _Agent:
             obs = self.world.observe()
         if self.on_step is not None and steps[-1].outcome in ("answered", "no_active_perception", "max_iterations"):
             self.on_step(steps[-1])
-        trajectory = np.asarray(trajectory)
-        return Episode(
-            query=self.query,
-            config=self.config,
-            steps=steps,
-            answer=best_answer,
-            confidence=best_confidence,
-            success=self.world.scene.accepts(best_answer),
-            termination=termination,
-            trajectory=trajectory,
-            metrics=episode_metrics(self.world, trajectory, steps),
-        )
+        return conclude(self.world, query=self.query, config=self.config, steps=steps, trajectory=trajectory,
+                        termination=termination, answer=final_answer, confidence=final_confidence,
+                        best_guess=best_answer)
 
     def _enhance(self, step: Step) -> None:
         """The Enhanced Observation of the step's view: the grid drawn over it."""

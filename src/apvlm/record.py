@@ -110,6 +110,7 @@ def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any]) -> Path:
         "success": episode.success,
         "answer": episode.answer,
         "confidence": episode.confidence,
+        "best_guess": episode.best_guess,
         "termination": episode.termination,
         "metrics": episode.metrics,
         "trajectory": [[round(float(c), 6) for c in p] for p in episode.trajectory],

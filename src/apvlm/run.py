@@ -84,7 +84,8 @@ def summary(episode: Episode, *, scene: str, spec: str) -> str:
     """The one-paragraph summary printed at the end of a run."""
     m = episode.metrics
     verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
-    cost = "cost unknown (model not in the price table)" if m["cost_usd"] is None else f"${m['cost_usd']:.4f}"
+    cost = f"${m['cost_usd']:.4f}" + (f" (+{m['unpriced_calls']} call(s) of a model not in the price table)"
+                                     if m.get("unpriced_calls") else "")
     answer = f"'{episode.answer}'" if episode.answer else "none"
     method = episode.config.action_space
     how = method if is_baseline(method) else f"{method}, {episode.config.mode}"

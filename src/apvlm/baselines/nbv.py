@@ -34,8 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from apvlm.actions import Action, action_space, candidate_actions, make_grid
-from apvlm.agent import AgentConfig, Episode, Step
-from apvlm.eval.metrics import episode_metrics
+from apvlm.agent import AgentConfig, Episode, Step, conclude
 from apvlm.baselines.voxels import Box, VoxelMap, ray_box_interval
 from apvlm.camera import Intrinsics
 from apvlm.vlm import Request, VLMClient
@@ -247,6 +246,7 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
     steps: list[Step] = []
     trajectory = [world.T_base_cam[:3, 3]]
     best_answer, best_confidence = "", 0.0
+    final_answer, final_confidence = "", 0.0
     termination = "max_iterations"
     obs = world.observe()
     for t in range(config.max_iterations):
@@ -262,6 +262,7 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
             best_answer, best_confidence = verdict.answer, verdict.confidence
         if verdict is not None and verdict.answerable and verdict.confidence >= config.confidence_threshold:
             step.outcome = termination = "answered"
+            final_answer, final_confidence = verdict.answer, verdict.confidence
             break
         if t == config.max_iterations - 1:
             step.outcome = "max_iterations"
@@ -291,16 +292,15 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
         obs = world.observe()
     if on_step is not None:
         on_step(steps[-1])
-    trajectory_arr = np.asarray(trajectory)
-    return Episode(
+    return conclude(
+        world,
         query=query,
         config=AgentConfig(action_space="NBV", max_iterations=config.max_iterations,
                            confidence_threshold=config.confidence_threshold),
         steps=steps,
-        answer=best_answer,
-        confidence=best_confidence,
-        success=world.scene.accepts(best_answer),
+        trajectory=np.asarray(trajectory),
         termination=termination,
-        trajectory=trajectory_arr,
-        metrics=episode_metrics(world, trajectory_arr, steps),
+        answer=final_answer,
+        confidence=final_confidence,
+        best_guess=best_answer,
     )

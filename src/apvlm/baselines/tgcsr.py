@@ -37,8 +37,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field
 
-from apvlm.agent import AgentConfig, Episode, Step
-from apvlm.eval.metrics import episode_metrics
+from apvlm.agent import AgentConfig, Episode, Step, conclude
 from apvlm.geometry import look_at_rotation, make_transform
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, ReplyModel
@@ -258,20 +257,21 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
     if on_step is not None:
         on_step(last)
     trajectory = np.asarray([world.T_base_cam[:3, 3]])  # fixed cameras: the arm never moves
-    return Episode(
+    return conclude(
+        world,
         query=query,
         config=AgentConfig(action_space="TGCSR", max_iterations=config.max_rounds,
                            confidence_threshold=config.confidence_threshold),
         steps=steps,
+        trajectory=trajectory,
+        termination=termination,
         answer=answer,
         confidence=confidence,
-        success=world.scene.accepts(answer),
-        termination=termination,
-        trajectory=trajectory,
-        metrics={**episode_metrics(world, trajectory, steps),
-                 "llm_calls": sum(1 for s in steps for c in s.calls
-                                  if c.prompt_name in ("tgcsr_question", "tgcsr_final")),
-                 "views_used": len({_CONTEXT_TAG.match(line).group(1) for line in context})},
+        best_guess=answer,
+        extra_metrics={
+            "llm_calls": sum(1 for s in steps for c in s.calls if c.prompt_name in ("tgcsr_question", "tgcsr_final")),
+            "views_used": len({_CONTEXT_TAG.match(line).group(1) for line in context}),
+        },
     )
 
 

@@ -66,10 +66,11 @@ def episode_metrics(world: Any, trajectory: np.ndarray, steps: list[Any]) -> dic
         trajectory: (N, 3) camera positions along the executed path [m], home first.
         steps: The episode's steps (:class:`apvlm.agent.Step`; their calls and motions are counted).
     """
+    from apvlm.vlm.usage import UsageMeter
+
     T_final = world.T_base_cam
     T_goal = world.T_base_goal
-    calls = [c for s in steps for c in s.calls]
-    costs = [c.cost_usd for c in calls]
+    usage = UsageMeter.from_records(c for s in steps for c in s.calls)  # cache hits and replays bill nothing
     return {
         "tlp": total_length(trajectory),
         "pe": position_error(T_final, T_goal),
@@ -77,9 +78,11 @@ def episode_metrics(world: Any, trajectory: np.ndarray, steps: list[Any]) -> dic
         "oracle_hit": oracle_hit(trajectory, T_goal),
         "iterations": len(steps),
         "moves": sum(1 for s in steps if s.action is not None),
-        "vlm_calls": len(calls),
-        "tokens_in": sum(c.tokens_in or 0 for c in calls),
-        "tokens_out": sum(c.tokens_out or 0 for c in calls),
-        "cost_usd": None if any(c is None for c in costs) and calls else float(sum(c or 0 for c in costs)),
+        "vlm_calls": usage.calls,
+        "tokens_in": usage.tokens_in,
+        "tokens_out": usage.tokens_out,
+        "cost_usd": usage.cost_usd,
+        "unpriced_calls": usage.unpriced_calls,
+        "cache_hits": usage.cache_hits,
         "duration_s": float(sum(s.motion["duration"] for s in steps if s.motion)),
     }
