@@ -54,15 +54,23 @@ def test_3dxn_never_shows_the_home_image_and_3dx_does():
             assert policy_calls[1].image_hashes[1] == home_hash
 
 
-def test_2dna_overlay_has_no_labels_and_2da_has():
-    a = _episode("tin_upright", space="2DNA")
-    b = _episode("tin_upright", space="2DA")
-    assert a.success and b.success
-    # same grid, same view: the unlabelled overlay differs from the labelled one only by labels,
-    # so it has fewer non-background-coloured pixels of the label boxes
-    overlay_a, overlay_b = a.steps[0].overlay, b.steps[0].overlay
-    assert overlay_a.shape == overlay_b.shape
-    assert np.count_nonzero(np.any(overlay_a != overlay_b, axis=2)) > 2000
+def test_2dna_overlay_has_no_labels_and_2da_has(monkeypatch):
+    from apvlm.overlay import EnhancedObserver
+
+    drawn = {}
+    observe = EnhancedObserver.observe
+
+    def spy(self, *args, **kwargs):
+        result = observe(self, *args, **kwargs)
+        drawn.setdefault(spy.space, []).append(len(result.label_boxes))
+        return result
+
+    monkeypatch.setattr(EnhancedObserver, "observe", spy)
+    for space in ("2DNA", "2DA"):
+        spy.space = space
+        assert _episode("tin_upright", space=space).success
+    assert drawn["2DNA"] == [0]
+    assert drawn["2DA"][0] >= 8  # the 2D grid's labels that fall in the home view
 
 
 def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
@@ -71,7 +79,7 @@ def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
 
         def strip(x):
             if isinstance(x, dict):
-                return {k: strip(v) for k, v in x.items() if k not in TIMING_FIELDS}
+                return {k: strip(v) for k, v in x.items() if k not in (*TIMING_FIELDS, "git_revision")}
             if isinstance(x, list):
                 return [strip(v) for v in x]
             return x
@@ -84,10 +92,15 @@ def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
     assert load(first) == load(second)
     _, replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options))
     a, c = load(first), load(replayed)
-    assert a["steps"][-1]["analysis"] == c["steps"][-1]["analysis"]
-    assert a["trajectory"] == c["trajectory"] and a["metrics"]["tlp"] == c["metrics"]["tlp"]
-    assert [s["attempts"] for s in a["steps"]] == [s["attempts"] for s in c["steps"]]
-    assert a["answer"] == c["answer"] and a["success"] == c["success"]
+    # a replay differs only in naming its backend and in marking its calls replayed (no request sent)
+    assert c.pop("vlm").startswith("replay:") and a.pop("vlm") == "oracle"
+    assert c["metrics"].pop("cache_hits") == c["metrics"]["vlm_calls"] and a["metrics"].pop("cache_hits") == 0
+    for record, replayed in ((a, False), (c, True)):
+        for step in record["steps"]:
+            for call in step["calls"]:
+                assert call.pop("replayed") is replayed
+                assert call.pop("attempts") == (0 if replayed else 1)
+    assert a == c
     files = {p.name for p in (tmp_path / "a").iterdir()}
     assert {"episode.json", "calls.jsonl", "step_00_view.png", "step_00_overlay.png"} <= files
 

@@ -34,6 +34,7 @@ from apvlm.actions import (
     candidate_actions,
     make_grid,
 )
+from apvlm.errors import ConfigError
 from apvlm.eval.metrics import episode_metrics
 from apvlm.grid import Grid
 from apvlm.knowledge import Knowledge, Visit
@@ -75,6 +76,18 @@ class AgentConfig:
     confidence_threshold: float = 0.7
     max_reasks: int = 2
     on_refused: Literal["reask", "nearest"] = "reask"
+
+    def __post_init__(self) -> None:
+        if self.max_iterations < 1:
+            raise ConfigError(f"max_iterations must be at least 1, got {self.max_iterations}")
+        if self.max_reasks < 0:
+            raise ConfigError(f"max_reasks must be at least 0, got {self.max_reasks}")
+        if self.confidence_threshold < 0:
+            raise ConfigError(f"confidence_threshold must not be negative, got {self.confidence_threshold}")
+        if self.mode not in ("two-call", "one-call"):
+            raise ConfigError(f"mode must be 'two-call' or 'one-call', not {self.mode!r}")
+        if self.on_refused not in ("reask", "nearest"):
+            raise ConfigError(f"on_refused must be 'reask' or 'nearest', not {self.on_refused!r}")
 
 
 @dataclass

@@ -8,8 +8,10 @@ errors).
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
+from typing import Any
 
 from apvlm.errors import ApvlmError, ConfigError
 
@@ -48,6 +50,11 @@ def _agent_config(args: argparse.Namespace):
     )
 
 
+def _default_run_folder(args: argparse.Namespace) -> str:
+    vlm = re.sub(r"[^A-Za-z0-9._-]+", "-", args.vlm).strip("-")
+    return f"{Path(args.scene).stem}_{args.robot}_{args.action_space}_{vlm}_s{args.seed}"
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     from apvlm.run import RunOptions, run_one
 
@@ -57,9 +64,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         vlm=args.vlm,
         seed=args.seed,
         agent=_agent_config(args),
-        out=Path(args.out) if args.out else Path("runs") / f"{Path(args.scene).stem}_{args.action_space}_{args.seed}",
-        base_url=args.base_url,
+        out=Path(args.out) if args.out else Path("runs") / _default_run_folder(args),
         llm=args.llm,
+        client_options=tuple(sorted(_client_options(args).items())),
     )
     _, record = run_one(options)
     _look(record.parent, video=args.video, fps=args.video_fps, rerun=args.rerun)
@@ -106,9 +113,11 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         jobs = protocol_jobs(args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed)
     else:
         spec = load_sweep_file(args.sweep)
-        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials)) if v}
+        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials))
+                   if v is not None}
         jobs = spec.model_copy(update=updates).jobs()
-    options = {"base_url": args.base_url} if args.base_url else {}
+    options = _client_options(args)
+    _check_sweep(jobs, options)
     if args.dry_run:
         from apvlm.eval.estimate import estimate_cost
         from apvlm.eval.results import ResultsFile
@@ -141,6 +150,20 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _check_sweep(jobs: list, options: dict[str, Any]) -> None:
+    """Fail at start, with one line, on a bad scene or VLM rather than once per episode."""
+    from apvlm.run import GROUND_TRUTH_SPECS, client_kwargs
+    from apvlm.scene import load_scene
+    from apvlm.vlm import make_client
+
+    for scene in sorted({j.scene for j in jobs}):
+        load_scene(scene)
+    extra = dict(options)
+    base_url = extra.pop("base_url", None)
+    for spec in sorted({j.vlm for j in jobs} - set(GROUND_TRUTH_SPECS)):
+        make_client(spec, base_url=base_url, **client_kwargs(extra)).preflight()
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from apvlm.eval.report import write_report
 
@@ -166,6 +189,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _add_client_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--base-url", help="API root for openai-compatible servers (or to override a provider's)")
+    parser.add_argument("--cache", metavar="DIR", help="cache VLM replies in DIR (a hit sends no request)")
+    parser.add_argument("--cache-mode", choices=["read-write", "read-only"], default="read-write")
+    parser.add_argument("--prices", metavar="FILE", help="price table (TOML/JSON) over the built-in one")
+
+
 def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     from apvlm.actions import ACTION_SPACES
     from apvlm.baselines import BASELINES
@@ -173,10 +203,37 @@ def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--action-space", default="3Dx", choices=[*ACTION_SPACES, *BASELINES],
                         help="an AP-VLM action space, or a baseline (TGCSR, NBV); default 3Dx")
     parser.add_argument("--mode", default="two-call", choices=["two-call", "one-call"])
-    parser.add_argument("--max-iterations", type=int, default=10)
-    parser.add_argument("--confidence", type=float, default=0.7, help="answer threshold (default 0.7)")
+    parser.add_argument("--max-iterations", type=_positive_int, default=10)
+    parser.add_argument("--confidence", type=_unit_float, default=0.7, help="answer threshold (default 0.7)")
     parser.add_argument("--on-refused", default="reask", choices=["reask", "nearest"],
                         help="what to do with an invalid or unreachable action")
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _unit_float(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {value}")
+    return value
+
+
+def _client_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Options every episode's VLM client is built with (plain values: they go to worker processes)."""
+    options: dict[str, Any] = {}
+    if args.base_url:
+        options["base_url"] = args.base_url
+    if args.cache:
+        options["cache"] = str(Path(args.cache).expanduser())
+        options["cache_mode"] = args.cache_mode
+    if args.prices:
+        options["prices"] = str(Path(args.prices).expanduser())
+    return options
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -202,12 +259,12 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
     run.add_argument("--vlm", default="oracle", help="oracle, random, human, replay:DIR, openai:MODEL, "
                      "anthropic:MODEL, gemini:MODEL, ollama:MODEL, openai-compatible:MODEL (default oracle)")
-    run.add_argument("--base-url", help="API root for openai-compatible (and to override a provider's)")
+    _add_client_arguments(run)
     run.add_argument("--llm", help="TGCSR's language model (default: the --vlm model)")
     run.add_argument("--seed", type=int, default=0)
     run.add_argument("--out", help="episode folder (default runs/<scene>_<space>_<seed>)")
     run.add_argument("--video", action="store_true", help="also write episode.mp4 (GIF without an encoder)")
-    run.add_argument("--video-fps", type=int, default=15)
+    run.add_argument("--video-fps", type=_positive_int, default=15)
     run.add_argument("--rerun", action="store_true", help="also write episode.rrd (needs apvlm[rerun])")
     _add_agent_arguments(run)
     run.set_defaults(func=_cmd_run)
@@ -216,10 +273,10 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
     ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
     ev.add_argument("--vlm", help="VLM spec (default oracle for protocols; overrides a sweep file's vlms)")
-    ev.add_argument("--base-url", help="API root for openai-compatible servers")
-    ev.add_argument("--trials", type=int, help="trials per cell (overrides the protocol's or file's)")
+    _add_client_arguments(ev)
+    ev.add_argument("--trials", type=_positive_int, help="trials per cell (overrides the protocol's or file's)")
     ev.add_argument("--base-seed", type=int, default=0, help="seed of the first trial (default 0)")
-    ev.add_argument("--workers", type=int, default=1, help="parallel episodes (default 1)")
+    ev.add_argument("--workers", type=_positive_int, default=1, help="parallel episodes (default 1)")
     ev.add_argument("--executor", choices=["local", "ray"], default="local")
     ev.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
     ev.add_argument("--budget-usd", type=float, help="stop starting episodes once this much is spent")
@@ -250,6 +307,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except ApvlmError as error:
         print(f"apvlm: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # a folder or file the user named cannot be used
+        where = f": {error.filename}" if error.filename else ""
+        print(f"apvlm: error: {error.strerror or error}{where}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("apvlm: interrupted", file=sys.stderr)

@@ -11,7 +11,6 @@ between two runs with the same seed.
 from __future__ import annotations
 
 import json
-import os
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -21,6 +20,7 @@ import numpy as np
 
 from apvlm import __version__
 from apvlm.agent import Episode, Step
+from apvlm.files import write_atomic
 from apvlm.geometry import matrix_to_quat
 from apvlm.vlm import CallLog
 
@@ -87,9 +87,10 @@ def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any]) -> Path:
         meta: Run identity: scene, robot, vlm, seed, the resolved configuration, timing.
     """
     out.mkdir(parents=True, exist_ok=True)
+    # A rerun into the same folder replaces the earlier run's log and images, never mixes with them.
+    for stale in [out / "calls.jsonl", *out.glob("step_*_view.png"), *out.glob("step_*_overlay.png")]:
+        stale.unlink(missing_ok=True)
     log_path = out / "calls.jsonl"
-    if log_path.exists():
-        log_path.unlink()  # a rerun into the same folder replaces the log, not appends to it
     log = CallLog(log_path)
     for step in episode.steps:
         for call in step.calls:
@@ -117,7 +118,5 @@ def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any]) -> Path:
         "steps": [_step_json(s, out) for s in episode.steps],
     }
     path = out / "episode.json"
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(record, indent=2) + "\n")
     return path

@@ -33,7 +33,8 @@ GROUND_TRUTH_SPECS = ("oracle", "random")
 
 @dataclass(frozen=True)
 class RunOptions:
-    """Everything ``apvlm run`` takes."""
+    """Everything ``apvlm run`` takes; ``client_options`` are plain values (``base_url``, ``cache``,
+    ``cache_mode``, ``prices``) so that runs can be shipped to worker processes."""
 
     scene: str
     robot: str = "panda"
@@ -41,14 +42,28 @@ class RunOptions:
     seed: int = 0
     agent: AgentConfig = AgentConfig()
     out: Path = Path("runs/episode")
-    base_url: str | None = None
     llm: str | None = None
     client_options: tuple[tuple[str, Any], ...] = ()
 
 
+def client_kwargs(options: dict[str, Any]) -> dict[str, Any]:
+    """``make_client`` arguments from the plain options of the command line (cache, prices)."""
+    from apvlm.vlm import Cache
+
+    kwargs = {k: v for k, v in options.items() if k not in ("cache", "cache_mode", "prices")}
+    if options.get("cache"):
+        kwargs["cache"] = Cache(options["cache"], mode=options.get("cache_mode", "read-write"))
+    if options.get("prices"):
+        kwargs["prices"] = PriceTable.from_file(options["prices"])
+    return kwargs
+
+
 def episode_client(spec: str, world: SimWorld, config: AgentConfig, *, seed: int = 0,
                    base_url: str | None = None, **options: Any) -> VLMClient:
-    """The client for ``spec``: a ground-truth backend bound to ``world``, or a real VLM."""
+    """The client for ``spec``: a ground-truth backend bound to ``world``, or a real VLM.
+
+    A real VLM gets the trial's seed as its sampling seed (where the provider takes one).
+    """
     if spec in GROUND_TRUTH_SPECS:
         from apvlm.oracle import GroundTruthTransport
 
@@ -57,7 +72,9 @@ def episode_client(spec: str, world: SimWorld, config: AgentConfig, *, seed: int
         transport = GroundTruthTransport(spec, world, space, grid, rng=np.random.default_rng(seed))
         free = PriceTable({transport.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API")
         return VLMClient(transport, prices=free)
-    return make_client(spec, base_url=base_url, **options)
+    kwargs = client_kwargs(options)
+    kwargs["params"] = {"seed": seed, **(kwargs.get("params") or {})}
+    return make_client(spec, base_url=base_url, **kwargs)
 
 
 def _print_step(out: TextIO):
@@ -100,18 +117,18 @@ def _clients(options: RunOptions, world: SimWorld) -> tuple[VLMClient, VLMClient
     """The VLM client (and TGCSR's separate language model, when ``--llm`` names one)."""
     method = options.agent.action_space
     extra = dict(options.client_options)
+    base_url = extra.pop("base_url", None)
     client = None
     if is_baseline(method):
         client = baseline_client(method, options.vlm, world, seed=options.seed)
     if client is None:
-        client = episode_client(options.vlm, world, options.agent, seed=options.seed, base_url=options.base_url,
-                                **extra)
+        client = episode_client(options.vlm, world, options.agent, seed=options.seed, base_url=base_url, **extra)
         if options.vlm not in GROUND_TRUTH_SPECS:
             client.preflight()
     llm = None
     if options.llm and options.llm != options.vlm:
         llm = (baseline_client(method, options.llm, world, seed=options.seed) if is_baseline(method) else None) \
-            or make_client(options.llm, base_url=options.base_url, **extra)
+            or episode_client(options.llm, world, options.agent, seed=options.seed, base_url=base_url, **extra)
         if options.llm not in GROUND_TRUTH_SPECS:
             llm.preflight()
     return client, llm

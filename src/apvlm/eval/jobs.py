@@ -26,6 +26,8 @@ A sweep file (TOML) spans any grid::
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import re
 import tomllib
 from dataclasses import dataclass
@@ -36,6 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from apvlm.actions import ACTION_SPACES
 from apvlm.baselines import BASELINES
 from apvlm.errors import ConfigError
+from apvlm.scene import packaged_scenes
 
 __all__ = ["Job", "METHODS", "BASELINES", "PROTOCOLS", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
 
@@ -55,14 +58,29 @@ class Job:
 
     @property
     def key(self) -> str:
-        """A stable, file-name-safe id, e.g. ``mug_inclined__ur5e__3Dx__oracle__two-call__s3``."""
+        """A stable, file-name-safe id, e.g. ``mug_inclined-1f3a9c2e__ur5e__3Dx__oracle__two-call__s3``.
+
+        The scene part carries a digest of the scene file's content, so an edited scene (or
+        another file of the same name) never passes for episodes already run.
+        """
         vlm = re.sub(r"[^A-Za-z0-9._-]+", "-", self.vlm).strip("-")
         scene = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(self.scene).stem)
-        return f"{scene}__{self.robot}__{self.method}__{vlm}__{self.mode}__s{self.seed}"
+        return f"{scene}-{scene_digest(self.scene)}__{self.robot}__{self.method}__{vlm}__{self.mode}__s{self.seed}"
 
     def as_dict(self) -> dict[str, object]:
         return {"scene": self.scene, "robot": self.robot, "method": self.method, "vlm": self.vlm,
                 "seed": self.seed, "mode": self.mode}
+
+
+@functools.lru_cache(maxsize=256)
+def scene_digest(scene: str) -> str:
+    """First 8 hex digits of the sha256 of a scene's file (packaged name or path); ``missing`` if none."""
+    packaged = packaged_scenes()
+    path = packaged.get(scene, Path(scene).expanduser())
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()[:8]
+    except OSError:
+        return "missing"
 
 
 PROTOCOLS: dict[str, dict[str, object]] = {

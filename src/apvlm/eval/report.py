@@ -7,7 +7,8 @@ Aggregates over the episodes of one (robot, VLM, mode) group, per scene and meth
 - **TLP**: mean camera path length [m] over all episodes; **TLPS**: over the successful ones.
 - **PE**, **OE**: mean final position [m] and orientation [deg] error to the goal view.
 - **OSR**: the fraction (and, as the paper's table gives it, the count) of episodes whose path
-  came within 0.1 m of the goal view.
+  came within 0.1 m of the goal view. The paper's counts are printed as it gives them (its 3DxN
+  Scene 1 count is 11 for ten trials).
 - Per episode: VLM calls, tokens, cost and wall time (means).
 
 Where the paper reports a number for a cell, it is printed beside ours as ``(paper: x)``.
@@ -120,7 +121,7 @@ def _markdown(rows: list[dict[str, Any]], *, source: str) -> str:
                     f"| {r['method']} | {r['n']} | {r['sr']:.2f} [{r['sr_lo']:.2f}, {r['sr_hi']:.2f}]"
                     f"{_paper(r['paper_sr'])} | {_num(r['tlp'])} ± {_num(r['tlp_sd'])}, {_num(r['tlps'])}"
                     f"{_paper(r['paper_tlp'])} | {_num(r['pe'])}, {_num(r['oe'], 1)}{_paper(r['paper_pe'])} | "
-                    f"{r['osr_count']}/{r['n']}{'' if r['paper_osr_count'] is None else ' (paper: %d/10)' % r['paper_osr_count']} | "
+                    f"{r['osr_count']}/{r['n']}{'' if r['paper_osr_count'] is None else ' (paper: %d)' % r['paper_osr_count']} | "
                     f"{_num(r['calls'], 1)} | {_num(r['tokens'], 0)} | {_num(r['cost'], 4)} | {_num(r['wall'], 1)} |"
                 )
             out.append("")
@@ -219,7 +220,11 @@ def write_report(folder: str | Path) -> dict[str, Path | list[Path]]:
     records = ResultsFile(folder / "results.jsonl").load()
     if not records:
         raise ConfigError(f"{folder / 'results.jsonl'} holds no episodes; run `apvlm eval --out {folder}` first")
-    rows = summarise(records)
+    try:
+        rows = summarise(records)
+    except (KeyError, TypeError) as error:
+        raise ConfigError(f"{folder / 'results.jsonl'}: a record lacks the field {error}; "
+                          "it was not written by apvlm eval") from None
     md = folder / "summary.md"
     md.write_text(_markdown(rows, source=str(folder / "results.jsonl")), encoding="utf-8")
     csv_path = folder / "summary.csv"

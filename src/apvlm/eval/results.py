@@ -9,9 +9,10 @@ killed sweep leaves whole lines only, except possibly a torn last line, which :f
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
+
+from apvlm.files import append_line, write_atomic
 
 __all__ = ["ResultsFile"]
 
@@ -27,17 +28,21 @@ class ResultsFile:
         self.path = Path(path)
 
     def load(self) -> list[dict[str, Any]]:
-        """The complete records, in file order; a torn trailing line is skipped."""
+        """The complete records, in file order, one per key; a torn trailing line is skipped."""
         if not self.path.exists():
             return []
-        records = []
+        records, seen = [], set()
         for line in self.path.read_text(encoding="utf-8").splitlines():
             if not line.strip():
                 continue
             try:
-                records.append(json.loads(line))
+                record = json.loads(line)
             except json.JSONDecodeError:
                 continue  # a line torn by a kill mid-write: its episode runs again
+            if record.get("key") in seen:
+                continue  # recorded twice (two sweeps raced before the lock existed): keep the first
+            seen.add(record.get("key"))
+            records.append(record)
         return records
 
     def repair(self) -> int:
@@ -54,9 +59,7 @@ class ResultsFile:
                 continue
         dropped = len([ln for ln in lines if ln.strip()]) - len(good)
         if dropped or (lines and not self.path.read_bytes().endswith(b"\n")):
-            tmp = self.path.with_suffix(".jsonl.tmp")
-            tmp.write_text("".join(g + "\n" for g in good), encoding="utf-8")
-            os.replace(tmp, self.path)
+            write_atomic(self.path, "".join(g + "\n" for g in good))
         return dropped
 
     def done_keys(self) -> set[str]:
@@ -65,11 +68,4 @@ class ResultsFile:
 
     def append(self, record: dict[str, Any]) -> None:
         """Append one record as one line, durably."""
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        line = (json.dumps(record, separators=(",", ":"), sort_keys=True) + "\n").encode("utf-8")
-        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-        try:
-            os.write(fd, line)
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        append_line(self.path, json.dumps(record, separators=(",", ":"), sort_keys=True))

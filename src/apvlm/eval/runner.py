@@ -5,18 +5,21 @@ Every job is one episode written to ``<out>/episodes/<key>/`` and, once finished
 ``episode_dir``). Rerunning with the same ``out`` runs only the jobs whose key is missing, so a
 killed sweep loses only the episodes in flight and every episode ends up recorded exactly once.
 
-A job that raises (a bug, a missing key discovered late) does not stop the others: it is logged
-to ``<out>/errors.jsonl``, left out of the results, and tried again by the next rerun.
+A job that raises (a bug, a missing key discovered late) or whose worker dies does not stop the
+others: it is logged to ``<out>/errors.jsonl``, left out of the results, and tried again by the
+next rerun. One sweep at a time may run on a folder (a lock file says so).
 """
 
 from __future__ import annotations
 
+import fcntl
 import io
 import json
 import multiprocessing
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -37,8 +40,6 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
     from apvlm.run import RunOptions, run_one
 
     folder = Path(out) / "episodes" / job.key
-    extra = dict(client_options or {})
-    base_url = extra.pop("base_url", None)
     options = RunOptions(
         scene=job.scene,
         robot=job.robot,
@@ -46,8 +47,7 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
         seed=job.seed,
         agent=AgentConfig(action_space=job.method, mode=job.mode),
         out=folder,
-        base_url=base_url,
-        client_options=tuple(sorted(extra.items())),
+        client_options=tuple(sorted((client_options or {}).items())),
     )
     _, path = run_one(options, out=io.StringIO())
     record = json.loads(path.read_text(encoding="utf-8"))
@@ -113,17 +113,33 @@ def _local(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: i
     context = multiprocessing.get_context("spawn")
     with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
         pending: set[Future] = set()
+        jobs_of: dict[Future, Job] = {}
         queue = list(jobs)
         while queue or pending:
             while queue and len(pending) < 2 * workers and not should_stop():
-                pending.add(pool.submit(_safe_run, queue.pop(0), out, options))
+                job = queue.pop(0)
+                future = pool.submit(_safe_run, job, out, options)
+                jobs_of[future] = job
+                pending.add(future)
             if should_stop():
                 queue.clear()
+                pending = {f for f in pending if not f.cancel()}  # episodes not started yet are dropped
             if not pending:
                 break
             finished, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in finished:
-                yield future.result()
+                try:
+                    yield future.result()
+                except Exception as error:  # noqa: BLE001 - a worker died (e.g. a crash in native code)
+                    job = jobs_of[future]
+                    yield {"ok": False, "key": job.key, "job": job.as_dict(),
+                           "error": f"worker failed: {type(error).__name__}: {error}".splitlines()[0][:500]}
+                    if isinstance(error, BrokenProcessPool):
+                        for other in pending:  # the whole pool is gone: the rest rerun next time
+                            other_job = jobs_of[other]
+                            yield {"ok": False, "key": other_job.key, "job": other_job.as_dict(),
+                                   "error": "worker pool broke before this episode finished"}
+                        return
 
 
 def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int, address: str | None,
@@ -141,16 +157,28 @@ def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int
         queue = list(jobs)
         pending = []
         limit = 2 * max(1, workers)
+        jobs_of = {}
         while queue or pending:
             while queue and len(pending) < limit and not should_stop():
-                pending.append(remote.remote(queue.pop(0), out, options))
+                job = queue.pop(0)
+                ref = remote.remote(job, out, options)
+                jobs_of[ref] = job
+                pending.append(ref)
             if should_stop():
                 queue.clear()
             if not pending:
                 break
+            if should_stop():
+                for ref in pending:
+                    ray.cancel(ref)  # queued tasks are dropped; a running one finishes or is interrupted
             finished, pending = ray.wait(pending, num_returns=1)
             for ref in finished:
-                yield ray.get(ref)
+                try:
+                    yield ray.get(ref)
+                except Exception as error:  # noqa: BLE001 - a cancelled or crashed task
+                    job = jobs_of[ref]
+                    yield {"ok": False, "key": job.key, "job": job.as_dict(),
+                           "error": f"ray task failed: {type(error).__name__}".splitlines()[0]}
     finally:
         if started_here:
             ray.shutdown()
@@ -176,6 +204,8 @@ def run_sweep(
         workers: Parallel episodes (processes, or Ray CPUs for a local Ray instance).
         executor: ``local`` or ``ray``.
         address: Ray cluster address (``auto``, ``ray://host:10001``); None starts a local instance.
+            Episode folders are written by the workers, so on a cluster ``out`` must be a path
+            every node sees (a shared file system).
         client_options: Extra arguments for every episode's VLM client (``make_client``).
         budget_usd: Stop submitting new episodes once the sweep's new episodes cost this much.
         progress: Show the progress bar (done/total, running success rate, ETA, cost).
@@ -184,7 +214,26 @@ def run_sweep(
     if executor not in ("local", "ray"):
         raise ConfigError(f"unknown executor {executor!r}; choose 'local' or 'ray'")
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"cannot use {out} as the sweep folder: {error.strerror}") from None
+    lock = open(out / ".lock", "w")  # noqa: SIM115 - held for the whole sweep
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise ConfigError(f"another apvlm eval is running on {out}; wait for it or use another --out") from None
+    try:
+        return _run_locked(jobs, out, workers=workers, executor=executor, address=address,
+                           client_options=client_options, budget_usd=budget_usd, progress=progress, log=log)
+    finally:
+        lock.close()
+
+
+def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, address: str | None,
+                client_options: dict[str, Any] | None, budget_usd: float | None, progress: bool,
+                log: Callable[[str], None]) -> SweepOutcome:
     results = ResultsFile(out / "results.jsonl")
     dropped = results.repair()
     if dropped:

@@ -7,12 +7,12 @@ flight; :func:`read_call_log` skips a truncated last line. The replay backend re
 
 from __future__ import annotations
 
-import os
 import threading
 from pathlib import Path
 
 from pydantic import ValidationError
 
+from apvlm.files import append_line
 from apvlm.vlm.call_record import CallRecord
 from apvlm.vlm.errors import VlmConfigError
 
@@ -35,15 +35,8 @@ class CallLog:
 
     def append(self, record: CallRecord) -> None:
         """Append one record as one line, flushed and synced."""
-        line = (record.model_dump_json() + "\n").encode("utf-8")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         with self._lock:
-            fd = os.open(self.path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
-            try:
-                os.write(fd, line)
-                os.fsync(fd)
-            finally:
-                os.close(fd)
+            append_line(self.path, record.model_dump_json())
 
     def read(self) -> list[CallRecord]:
         """Return the records written so far (see :func:`read_call_log`)."""
