@@ -25,7 +25,14 @@ from apvlm.knowledge import Knowledge, Visit
 from apvlm.world.sim.render import SceneRenderer
 from apvlm.world.sim.world import SimWorld
 
-__all__ = ["OracleAnalyzer", "OraclePolicy", "RandomPolicy", "Choice", "GroundTruthTransport"]
+__all__ = [
+    "OracleAnalyzer",
+    "OraclePolicy",
+    "RandomPolicy",
+    "Choice",
+    "GroundTruthBackend",
+    "GroundTruthTransport",
+]
 
 _LOOKAHEAD_SCALE = 4  # look-ahead renders at 1/4 of the camera's width and height
 _MAX_PLAN_CHECKS = 25
@@ -135,7 +142,44 @@ class RandomPolicy:
         return Choice(None, "random: no reachable unvisited candidate found")
 
 
-class GroundTruthTransport:
+class GroundTruthBackend:
+    """What every backend answered from the simulator shares (the ``oracle`` and ``random`` specs).
+
+    Subclasses implement ``send``. There is no key, nothing to retry and nothing to pay: the
+    client built by :meth:`client` prices the backend's calls at zero.
+    """
+
+    secrets: tuple[str, ...] = ()
+    retries = False
+
+    def __init__(self, kind: str, world: SimWorld) -> None:
+        if kind not in ("oracle", "random"):
+            raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
+        self.backend = kind
+        self.model = "ground-truth" if kind == "oracle" else "uniform"
+        self.world = world
+
+    def client(self):
+        """A :class:`~apvlm.vlm.VLMClient` for this backend, at zero cost."""
+        from apvlm.vlm import VLMClient
+        from apvlm.vlm.usage import Price, PriceTable
+
+        return VLMClient(self, prices=PriceTable({self.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API"))
+
+    def close(self) -> None:
+        return None
+
+    def preflight(self, *, timeout_s: float) -> None:
+        return None
+
+    def classify(self, exc: Exception):
+        from apvlm.vlm.call_record import Outcome
+        from apvlm.vlm.retry import Failure
+
+        return Failure(outcome=Outcome.INTERNAL_ERROR, message=f"{type(exc).__name__}: {exc}", retryable=False)
+
+
+class GroundTruthTransport(GroundTruthBackend):
     """A VLM backend answered from the simulator's state: the ``oracle`` and ``random`` specs.
 
     It speaks the same reply schemas as a real model, so its calls go through the same client,
@@ -144,16 +188,9 @@ class GroundTruthTransport:
     are ignored (they are still hashed and recorded like any other call).
     """
 
-    secrets: tuple[str, ...] = ()
-    retries = False
-
     def __init__(self, kind: str, world: SimWorld, space: ActionSpace, grid: Grid | None, *,
                  rng: np.random.Generator | None = None) -> None:
-        if kind not in ("oracle", "random"):
-            raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
-        self.backend = kind
-        self.model = "ground-truth" if kind == "oracle" else "uniform"
-        self.world = world
+        super().__init__(kind, world)
         self.space = space
         self.analyzer = OracleAnalyzer(world)
         self._seen = Knowledge()
@@ -172,15 +209,6 @@ class GroundTruthTransport:
     def close(self) -> None:
         if self._policy is not None:
             self._policy.close()
-
-    def preflight(self, *, timeout_s: float) -> None:
-        return None
-
-    def classify(self, exc: Exception):
-        from apvlm.vlm.call_record import Outcome
-        from apvlm.vlm.retry import Failure
-
-        return Failure(outcome=Outcome.INTERNAL_ERROR, message=f"{type(exc).__name__}: {exc}", retryable=False)
 
     def _action(self) -> dict | None:
         here = self.world.T_base_cam

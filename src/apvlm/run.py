@@ -23,7 +23,7 @@ from apvlm.errors import ConfigError
 from apvlm.record import _pose, write_episode
 from apvlm.scene import load_scene
 from apvlm.vlm import VLMClient, make_client
-from apvlm.vlm.usage import Price, PriceTable
+from apvlm.vlm.usage import PriceTable
 from apvlm.world.sim.world import SimWorld
 
 __all__ = ["RunOptions", "episode_client", "run_one", "GROUND_TRUTH_SPECS"]
@@ -69,9 +69,7 @@ def episode_client(spec: str, world: SimWorld, config: AgentConfig, *, seed: int
 
         space = action_space(config.action_space)
         grid = make_grid(space, world.markers.reference.T_base_marker)
-        transport = GroundTruthTransport(spec, world, space, grid, rng=np.random.default_rng(seed))
-        free = PriceTable({transport.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API")
-        return VLMClient(transport, prices=free)
+        return GroundTruthTransport(spec, world, space, grid, rng=np.random.default_rng(seed)).client()
     kwargs = client_kwargs(options)
     kwargs["params"] = {"seed": seed, **(kwargs.get("params") or {})}
     return make_client(spec, base_url=base_url, **kwargs)

@@ -76,9 +76,6 @@ def baseline_client(name: str, spec: str, world: SimWorld, *, seed: int = 0, nbv
     _check(name)
     if spec not in ("oracle", "random"):
         return None
-    from apvlm.vlm import VLMClient
-    from apvlm.vlm.usage import Price, PriceTable
-
     if name == "TGCSR":
         from apvlm.baselines.tgcsr import TGCSRConfig, TGCSRGroundTruth
 
@@ -90,8 +87,7 @@ def baseline_client(name: str, spec: str, world: SimWorld, *, seed: int = 0, nbv
         space = action_space(nbv_space)
         transport = GroundTruthTransport(spec, world, space, make_grid(space, world.markers.reference.T_base_marker),
                                          rng=np.random.default_rng(seed))
-    free = PriceTable({transport.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API")
-    return VLMClient(transport, prices=free)
+    return transport.client()
 
 
 def run_method(name: str, world: SimWorld, client: VLMClient, config: AgentConfig, *,

@@ -39,6 +39,7 @@ from pydantic import BeforeValidator, Field
 
 from apvlm.agent import AgentConfig, Episode, Step, conclude
 from apvlm.geometry import look_at_rotation, make_transform
+from apvlm.oracle import GroundTruthBackend
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, ReplyModel
 from apvlm.world.sim.world import HOME_POSITION, SimWorld, home_pose
@@ -275,7 +276,7 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
     )
 
 
-class TGCSRGroundTruth:
+class TGCSRGroundTruth(GroundTruthBackend):
     """A backend answering TGCSR's four prompts from the simulator (the ``oracle`` and ``random`` specs).
 
     It dispatches on the reply schema's name, and reads which camera a request is about from the
@@ -296,31 +297,12 @@ class TGCSRGroundTruth:
         rng: The random spec's choices.
     """
 
-    secrets: tuple[str, ...] = ()
-    retries = False
-
     def __init__(self, kind: str, world: SimWorld, config: TGCSRConfig = TGCSRConfig(), *,
                  rng: np.random.Generator | None = None) -> None:
-        if kind not in ("oracle", "random"):
-            raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
-        self.backend = kind
-        self.model = "ground-truth" if kind == "oracle" else "uniform"
-        self.world = world
+        super().__init__(kind, world)
         self.views = fixed_views(world, config)
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self._pixels = {name: world.target_pixels(T) for name, T in self.views.items()}
-
-    def close(self) -> None:
-        return None
-
-    def preflight(self, *, timeout_s: float) -> None:
-        return None
-
-    def classify(self, exc: Exception):
-        from apvlm.vlm.call_record import Outcome
-        from apvlm.vlm.retry import Failure
-
-        return Failure(outcome=Outcome.INTERNAL_ERROR, message=f"{type(exc).__name__}: {exc}", retryable=False)
 
     def shows_target(self, view: str) -> bool:
         """Whether the camera ``view`` shows the target by the world's threshold."""

@@ -18,9 +18,7 @@ from typing import Any
 import anthropic
 
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply, TextPart
-from apvlm.vlm.errors import PreflightError
-from apvlm.vlm.provider_errors import MalformedResponseError, classify_sdk_error
-from apvlm.vlm.redaction import scrub
+from apvlm.vlm.provider_errors import MalformedResponseError, classify_sdk_error, preflight_model
 from apvlm.vlm.retry import Failure
 
 __all__ = ["AnthropicTransport", "to_anthropic_messages", "DEFAULT_MAX_TOKENS"]
@@ -138,24 +136,6 @@ class AnthropicTransport:
         return classify_sdk_error(exc, anthropic, secrets=self.secrets)
 
     def preflight(self, *, timeout_s: float) -> None:
-        """Retrieve the model (``GET /v1/models/{model}``) once.
-
-        Raises:
-            PreflightError: Unknown model, rejected key, or unreachable server.
-        """
-        try:
-            self._client.models.retrieve(self.model, timeout=timeout_s)
-        except anthropic.NotFoundError:
-            raise PreflightError(
-                f"model {self.model!r} is not known at {self.base_url}; check the model name"
-            ) from None
-        except (anthropic.AuthenticationError, anthropic.PermissionDeniedError) as exc:
-            raise PreflightError(
-                f"the key in {self.key_var} was rejected (HTTP {exc.status_code})"
-            ) from None
-        except anthropic.APIConnectionError:
-            raise PreflightError(f"cannot reach {self.base_url}; is the server running?") from None
-        except anthropic.APIError as exc:
-            raise PreflightError(
-                scrub(f"checking model {self.model!r} failed: {exc}", secrets=self.secrets)
-            ) from None
+        """Retrieve the model once; :class:`PreflightError` for an unknown model, a rejected key or no server."""
+        preflight_model(self._client, anthropic, model=self.model, base_url=self.base_url, key_var=self.key_var,
+                        secrets=self.secrets, timeout_s=timeout_s)

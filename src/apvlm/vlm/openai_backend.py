@@ -14,9 +14,7 @@ from typing import Any
 import openai
 
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply, TextPart
-from apvlm.vlm.errors import PreflightError
-from apvlm.vlm.provider_errors import MalformedResponseError, classify_sdk_error
-from apvlm.vlm.redaction import scrub
+from apvlm.vlm.provider_errors import MalformedResponseError, classify_sdk_error, preflight_model
 from apvlm.vlm.retry import Failure
 
 __all__ = ["OpenAITransport", "to_openai_messages"]
@@ -140,28 +138,9 @@ class OpenAITransport:
         return classify_sdk_error(exc, openai, secrets=self.secrets)
 
     def preflight(self, *, timeout_s: float) -> None:
-        """Retrieve the model (``GET /models/{model}``) once.
-
-        Raises:
-            PreflightError: Unknown model, rejected key, or unreachable server.
-        """
-        try:
-            self._client.models.retrieve(self.model, timeout=timeout_s)
-        except openai.NotFoundError:
-            raise PreflightError(
-                f"model {self.model!r} is not known at {self.base_url}; check the model name"
-            ) from None
-        except (openai.AuthenticationError, openai.PermissionDeniedError) as exc:
-            where = f"the key in {self.key_var}" if self.key_var else "the server"
-            raise PreflightError(
-                f"{where} was rejected (HTTP {exc.status_code}) by {self.base_url}"
-            ) from None
-        except openai.APIConnectionError:
-            raise PreflightError(f"cannot reach {self.base_url}; is the server running?") from None
-        except openai.APIError as exc:
-            raise PreflightError(
-                scrub(f"checking model {self.model!r} failed: {exc}", secrets=self.secrets)
-            ) from None
+        """Retrieve the model once; :class:`PreflightError` for an unknown model, a rejected key or no server."""
+        preflight_model(self._client, openai, model=self.model, base_url=self.base_url, key_var=self.key_var,
+                        secrets=self.secrets, timeout_s=timeout_s)
 
 
 def _schema_name(name: str) -> str:

@@ -65,3 +65,35 @@ def classify_sdk_error(exc: Exception, sdk: ModuleType, *, secrets: tuple[str, .
             Outcome.SERVER_ERROR, msg(f"malformed response from the server: {exc}"), retryable=True
         )
     return Failure(Outcome.INTERNAL_ERROR, msg(f"{type(exc).__name__}: {exc}"))
+
+
+def preflight_model(client: object, sdk: ModuleType, *, model: str, base_url: str, key_var: str | None,
+                    secrets: tuple[str, ...], timeout_s: float) -> None:
+    """Retrieve ``model`` once through an SDK client (``GET .../models/{model}``).
+
+    Args:
+        client: An ``openai.OpenAI`` or ``anthropic.Anthropic`` client.
+        sdk: Its module (for the exception classes).
+        model: The model name.
+        base_url: The API root, for the messages.
+        key_var: The environment variable the key came from, or None for keyless servers.
+        secrets: Values to scrub from any message.
+        timeout_s: Timeout of the request in [s].
+
+    Raises:
+        PreflightError: Unknown model, rejected key, or unreachable server, in one line.
+    """
+    from apvlm.vlm.errors import PreflightError
+
+    try:
+        client.models.retrieve(model, timeout=timeout_s)
+    except sdk.NotFoundError:
+        raise PreflightError(f"model {model!r} is not known at {base_url}; check the model name") from None
+    except (sdk.AuthenticationError, sdk.PermissionDeniedError) as exc:
+        where = f"the key in {key_var}" if key_var else "the server"
+        raise PreflightError(f"{where} was rejected (HTTP {exc.status_code}) by {base_url}") from None
+    except sdk.APIConnectionError:
+        raise PreflightError(f"cannot reach {base_url}; is the server running?") from None
+    except sdk.APIError as exc:
+        raise PreflightError(scrub(f"checking model {model!r} failed: {exc}", secrets=secrets)) from None
+
