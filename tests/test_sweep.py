@@ -59,6 +59,10 @@ def test_protocols_have_the_papers_designs():
     assert {j.robot for j in exp2} == {"panda"}
     with pytest.raises(ConfigError, match="table1"):
         protocol_jobs("table2", vlm="oracle")
+    with_llm = protocol_jobs("exp2", vlm="openai:gpt-4o", trials=1, llm="anthropic:claude-sonnet-4-5")
+    assert {j.llm for j in with_llm if j.method == "TGCSR"} == {"anthropic:claude-sonnet-4-5"}
+    assert {j.llm for j in with_llm if j.method == "3Dx"} == {None}
+    assert len({j.key for j in with_llm + exp2}) == len(with_llm) + len(exp2)
 
 
 def test_bad_sweep_files_name_the_field(tmp_path):

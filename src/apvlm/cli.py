@@ -110,11 +110,12 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if bool(args.protocol) == bool(args.sweep):
         raise ConfigError("give exactly one of --protocol and --sweep")
     if args.protocol:
-        jobs = protocol_jobs(args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed)
+        jobs = protocol_jobs(args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed,
+                             llm=args.llm)
     else:
         spec = load_sweep_file(args.sweep)
-        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials))
-                   if v is not None}
+        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials),
+                                      ("llm", args.llm)) if v is not None}
         jobs = spec.model_copy(update=updates).jobs()
     options = _client_options(args)
     _check_sweep(jobs, options)
@@ -160,7 +161,7 @@ def _check_sweep(jobs: list, options: dict[str, Any]) -> None:
         load_scene(scene)
     extra = dict(options)
     base_url = extra.pop("base_url", None)
-    for spec in sorted({j.vlm for j in jobs} - set(GROUND_TRUTH_SPECS)):
+    for spec in sorted(({j.vlm for j in jobs} | {j.llm for j in jobs if j.llm}) - set(GROUND_TRUTH_SPECS)):
         make_client(spec, base_url=base_url, **client_kwargs(extra)).preflight()
 
 
@@ -273,6 +274,7 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
     ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
     ev.add_argument("--vlm", help="VLM spec (default oracle for protocols; overrides a sweep file's vlms)")
+    ev.add_argument("--llm", help="TGCSR's language model (default: the VLM)")
     _add_client_arguments(ev)
     ev.add_argument("--trials", type=_positive_int, help="trials per cell (overrides the protocol's or file's)")
     ev.add_argument("--base-seed", type=int, default=0, help="seed of the first trial (default 0)")

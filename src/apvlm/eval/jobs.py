@@ -22,6 +22,7 @@ A sweep file (TOML) spans any grid::
     trials = 5
     base_seed = 0                         # optional
     modes = ["two-call"]                  # optional
+    llm = "openai:gpt-4o-mini"            # optional: TGCSR's language model (default: the VLM)
 """
 
 from __future__ import annotations
@@ -55,6 +56,7 @@ class Job:
     vlm: str
     seed: int
     mode: str = "two-call"
+    llm: str | None = None  # TGCSR's language model, when not the VLM itself
 
     @property
     def key(self) -> str:
@@ -65,11 +67,13 @@ class Job:
         """
         vlm = re.sub(r"[^A-Za-z0-9._-]+", "-", self.vlm).strip("-")
         scene = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(self.scene).stem)
-        return f"{scene}-{scene_digest(self.scene)}__{self.robot}__{self.method}__{vlm}__{self.mode}__s{self.seed}"
+        llm = "" if self.llm is None else "+llm-" + re.sub(r"[^A-Za-z0-9._-]+", "-", self.llm).strip("-")
+        return (f"{scene}-{scene_digest(self.scene)}__{self.robot}__{self.method}__{vlm}{llm}__{self.mode}"
+                f"__s{self.seed}")
 
     def as_dict(self) -> dict[str, object]:
         return {"scene": self.scene, "robot": self.robot, "method": self.method, "vlm": self.vlm,
-                "seed": self.seed, "mode": self.mode}
+                "seed": self.seed, "mode": self.mode, "llm": self.llm}
 
 
 @functools.lru_cache(maxsize=256)
@@ -103,6 +107,7 @@ class SweepSpec(BaseModel):
     modes: list[str] = Field(default_factory=lambda: ["two-call"], min_length=1)
     trials: int = Field(default=1, ge=1, le=10000)
     base_seed: int = 0
+    llm: str | None = None
 
     @field_validator("robots")
     @classmethod
@@ -130,24 +135,29 @@ class SweepSpec(BaseModel):
 
     def jobs(self) -> list[Job]:
         return sweep_jobs(scenes=self.scenes, robots=self.robots, methods=self.methods, vlms=self.vlms,
-                          modes=self.modes, trials=self.trials, base_seed=self.base_seed)
+                          modes=self.modes, trials=self.trials, base_seed=self.base_seed, llm=self.llm)
 
 
-def sweep_jobs(*, scenes, robots, methods, vlms, trials: int, modes=("two-call",), base_seed: int = 0) -> list[Job]:
-    """The full grid, in a stable order (scene, robot, method, vlm, mode, trial)."""
+def sweep_jobs(*, scenes, robots, methods, vlms, trials: int, modes=("two-call",), base_seed: int = 0,
+               llm: str | None = None) -> list[Job]:
+    """The full grid, in a stable order (scene, robot, method, vlm, mode, trial).
+
+    ``llm`` applies to the TGCSR jobs only (the other methods use no language model).
+    """
     return [
-        Job(scene=s, robot=r, method=m, vlm=v, seed=base_seed + t, mode=mode)
+        Job(scene=s, robot=r, method=m, vlm=v, seed=base_seed + t, mode=mode, llm=llm if m == "TGCSR" else None)
         for s in scenes for r in robots for m in methods for v in vlms for mode in modes for t in range(trials)
     ]
 
 
-def protocol_jobs(name: str, *, vlm: str, trials: int | None = None, base_seed: int = 0) -> list[Job]:
+def protocol_jobs(name: str, *, vlm: str, trials: int | None = None, base_seed: int = 0,
+                  llm: str | None = None) -> list[Job]:
     """The jobs of a paper protocol (see the module docs)."""
     if name not in PROTOCOLS:
         raise ConfigError(f"unknown protocol {name!r}; choose one of {sorted(PROTOCOLS)}")
     p = PROTOCOLS[name]
     return sweep_jobs(scenes=p["scenes"], robots=p["robots"], methods=p["methods"], vlms=[vlm],
-                      trials=trials if trials is not None else int(p["trials"]), base_seed=base_seed)
+                      trials=trials if trials is not None else int(p["trials"]), base_seed=base_seed, llm=llm)
 
 
 def load_sweep_file(path: str | Path) -> SweepSpec:

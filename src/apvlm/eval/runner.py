@@ -47,6 +47,7 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
         seed=job.seed,
         agent=AgentConfig(action_space=job.method, mode=job.mode),
         out=folder,
+        llm=job.llm,
         client_options=tuple(sorted((client_options or {}).items())),
     )
     _, path = run_one(options, out=io.StringIO())
