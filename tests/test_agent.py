@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from apvlm.agent import AgentConfig, run_episode
-from apvlm.record import TIMING_FIELDS
+from apvlm.record import without_timing
 from apvlm.run import RunOptions, episode_client, run_one
 from apvlm.scene import load_scene
 from apvlm.world.sim.world import SimWorld
@@ -75,16 +75,7 @@ def test_2dna_overlay_has_no_labels_and_2da_has(monkeypatch):
 
 def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
     def load(path):
-        data = json.loads(path.read_text())
-
-        def strip(x):
-            if isinstance(x, dict):
-                return {k: strip(v) for k, v in x.items() if k not in (*TIMING_FIELDS, "git_revision")}
-            if isinstance(x, list):
-                return [strip(v) for v in x]
-            return x
-
-        return strip(data)
+        return without_timing(json.loads(path.read_text()))
 
     options = dict(scene="golfball_mug", robot="panda", seed=4, agent=AgentConfig(action_space="3DD"))
     _, first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options))

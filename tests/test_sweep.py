@@ -12,7 +12,7 @@ from apvlm.eval.jobs import Job, load_sweep_file, protocol_jobs
 from apvlm.eval.report import write_report
 from apvlm.eval.results import ResultsFile
 from apvlm.eval.runner import run_sweep
-from apvlm.record import TIMING_FIELDS
+from apvlm.record import without_timing
 
 SWEEP = """
 scenes = ["tin_upright", "mug_inclined"]
@@ -23,20 +23,11 @@ trials = 2
 """
 
 
-def _strip(x):
-    # timing fields, and the source revision (a commit landing mid-test must not fail it)
-    if isinstance(x, dict):
-        return {k: _strip(v) for k, v in x.items() if k not in (*TIMING_FIELDS, "git_revision")}
-    if isinstance(x, list):
-        return [_strip(v) for v in x]
-    return x
-
-
 def _by_key(folder):
     records = ResultsFile(folder / "results.jsonl").load()
     keys = [r["key"] for r in records]
     assert len(keys) == len(set(keys)), "an episode was recorded twice"
-    return {r["key"]: _strip(r) for r in records}
+    return {r["key"]: without_timing(r) for r in records}
 
 
 @pytest.fixture(scope="module")

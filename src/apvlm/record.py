@@ -24,9 +24,19 @@ from apvlm.files import write_atomic
 from apvlm.geometry import matrix_to_quat
 from apvlm.vlm import CallLog
 
-__all__ = ["write_episode", "TIMING_FIELDS", "git_revision"]
+__all__ = ["write_episode", "TIMING_FIELDS", "git_revision", "without_timing"]
 
 TIMING_FIELDS = ("started_at", "latency_s", "wall_time_s")
+
+
+def without_timing(record: Any) -> Any:
+    """A record (dict/list tree) without its wall-clock fields and source revision: what two runs
+    with the same seed must agree on (a commit landing between them changes only ``git_revision``)."""
+    if isinstance(record, dict):
+        return {k: without_timing(v) for k, v in record.items() if k not in (*TIMING_FIELDS, "git_revision")}
+    if isinstance(record, list):
+        return [without_timing(v) for v in record]
+    return record
 
 
 def git_revision() -> str | None:

@@ -109,28 +109,14 @@ class SweepSpec(BaseModel):
     base_seed: int = 0
     llm: str | None = None
 
-    @field_validator("robots")
+    @field_validator("robots", "methods", "modes")
     @classmethod
-    def _robots(cls, value: list[str]) -> list[str]:
-        bad = [r for r in value if r not in ("panda", "ur5e")]
+    def _known(cls, value: list[str], info) -> list[str]:
+        allowed = {"robots": ["panda", "ur5e"], "methods": list(METHODS), "modes": ["two-call", "one-call"]}
+        choices = allowed[info.field_name]
+        bad = [v for v in value if v not in choices]
         if bad:
-            raise ValueError(f"unknown robot(s) {bad}; choose from ['panda', 'ur5e']")
-        return value
-
-    @field_validator("methods")
-    @classmethod
-    def _methods(cls, value: list[str]) -> list[str]:
-        bad = [m for m in value if m not in METHODS]
-        if bad:
-            raise ValueError(f"unknown method(s) {bad}; choose from {list(METHODS)}")
-        return value
-
-    @field_validator("modes")
-    @classmethod
-    def _modes(cls, value: list[str]) -> list[str]:
-        bad = [m for m in value if m not in ("two-call", "one-call")]
-        if bad:
-            raise ValueError(f"unknown mode(s) {bad}; choose from ['two-call', 'one-call']")
+            raise ValueError(f"unknown {info.field_name[:-1]}(s) {bad}; choose from {choices}")
         return value
 
     def jobs(self) -> list[Job]:
