@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from apvlm.baselines.nbv import NBVConfig, NextBestView
-from apvlm.scene import load_scene
+from apvlm.methods.nbv import NBVConfig, NextBestView
+from apvlm.core.scene import load_scene
 from apvlm.world.sim.world import SimWorld
 
 SCENES = ("tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined")

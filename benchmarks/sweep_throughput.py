@@ -11,8 +11,8 @@ import json
 import tempfile
 import time
 
-from apvlm.eval.jobs import protocol_jobs, sweep_jobs
-from apvlm.eval.runner import run_sweep
+from apvlm.app.jobs import protocol_jobs, sweep_jobs
+from apvlm.app.sweep import run_sweep
 
 
 def timed(jobs, workers: int) -> dict:

@@ -1,6 +1,6 @@
 """Median per-stage times of the simulated world (the same as `apvlm bench`), printed as JSON."""
 
-from apvlm.bench import main
+from apvlm.app.bench import main
 
 if __name__ == "__main__":
     print(main())

@@ -11,9 +11,9 @@ from pathlib import Path
 
 import cv2
 
-from apvlm.grid import grid_spec
-from apvlm.overlay import EnhancedObserver
-from apvlm.scene import load_scene, packaged_scenes
+from apvlm.perception.grid import grid_spec
+from apvlm.perception.overlay import EnhancedObserver
+from apvlm.core.scene import load_scene, packaged_scenes
 from apvlm.world.sim.world import SimWorld
 
 OUT = Path(__file__).resolve().parent

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from apvlm.scene import load_scene
+from apvlm.core.scene import load_scene
 from apvlm.world.sim.world import SimWorld
 
 

@@ -2,7 +2,7 @@
 
 from importlib.metadata import PackageNotFoundError, version
 
-from apvlm.errors import ApvlmError
+from apvlm.core.errors import ApvlmError
 
 try:
     __version__ = version("apvlm")

@@ -8,7 +8,7 @@ from datetime import UTC, datetime
 import numpy as np
 import pytest
 
-from apvlm.errors import ApvlmError, ConfigError
+from apvlm.core.errors import ApvlmError, ConfigError
 from apvlm.vlm import (
     AnalyzerReply,
     PriceTable,

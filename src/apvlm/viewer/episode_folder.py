@@ -56,8 +56,8 @@ class EpisodeFolder:
 def _reply_format(prompt_name: str, action_space: str | None) -> str | None:
     """The ``$reply_format`` text the client added, from the reply model of this prompt."""
     try:
-        from apvlm.actions import action_space as space_named, make_grid
-        from apvlm.agent import reply_models
+        from apvlm.episode.actions import action_space as space_named, make_grid
+        from apvlm.episode.loop import reply_models
         from apvlm.vlm.replies import AnalyzerReply
         from apvlm.vlm.schema import reply_format_text
 

@@ -23,7 +23,7 @@ __all__ = ["EPISODE_PAGE", "episode_page_html", "write_episode_page", "outcome_o
 
 EPISODE_PAGE = "episode.html"
 
-# (key, label, unit / meaning). The units are those of apvlm.eval.metrics.
+# (key, label, unit / meaning). The units are those of apvlm.episode.metrics.
 _METRICS = (
     ("tlp", "TLP", "m", "total length of the camera's path"),
     ("pe", "PE", "m", "distance of the final camera position from the goal view"),
@@ -61,7 +61,7 @@ def _xyz(p: Any) -> str:
 
 
 def _tilt_deg(pose: dict[str, Any] | None) -> float | None:
-    from apvlm.geometry import quat_to_matrix
+    from apvlm.core.geometry import quat_to_matrix
 
     if not pose or "quat_wxyz" not in pose:
         return None

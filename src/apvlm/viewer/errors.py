@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from apvlm.errors import ApvlmError
+from apvlm.core.errors import ApvlmError
 
 __all__ = ["ViewerError"]
 

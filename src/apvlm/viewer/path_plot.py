@@ -65,7 +65,7 @@ class PathPlotData:
 
 
 def _forward(pose: dict[str, Any] | None) -> tuple[np.ndarray, np.ndarray] | None:
-    from apvlm.geometry import quat_to_matrix
+    from apvlm.core.geometry import quat_to_matrix
 
     if not pose or "position" not in pose or "quat_wxyz" not in pose:
         return None

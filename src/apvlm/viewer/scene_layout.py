@@ -86,7 +86,7 @@ def _part_points(part: Any) -> np.ndarray:
 
 
 def _objects(scene_name: str, seed: int | None) -> tuple[tuple[ObjectOutline, ...], str]:
-    from apvlm.scene import load_scene
+    from apvlm.core.scene import load_scene
     from apvlm.world.sim.placement import place_scene
 
     try:
@@ -106,8 +106,8 @@ def _objects(scene_name: str, seed: int | None) -> tuple[tuple[ObjectOutline, ..
 
 def scene_layout(record: dict[str, Any]) -> SceneLayout:
     """The table layout of an episode record (``scene``, ``seed``, ``action_space``)."""
-    from apvlm.actions import ACTION_SPACES, make_grid
-    from apvlm.markers import default_layout
+    from apvlm.episode.actions import ACTION_SPACES, make_grid
+    from apvlm.perception.markers import default_layout
 
     objects, note = _objects(str(record.get("scene", "")), record.get("seed"))
     layout = default_layout()

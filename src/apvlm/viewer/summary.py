@@ -7,7 +7,7 @@ from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from apvlm.eval.stats import wilson_interval
+from apvlm.core.stats import wilson_interval
 
 __all__ = ["GroupSummary", "summarise", "method_of"]
 

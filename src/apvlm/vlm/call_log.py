@@ -12,7 +12,7 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
-from apvlm.files import append_line
+from apvlm.core.files import append_line
 from apvlm.vlm.call_record import CallRecord
 from apvlm.vlm.errors import VlmConfigError
 

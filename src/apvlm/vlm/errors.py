@@ -9,7 +9,7 @@ Messages are one line and never contain an API key.
 
 from __future__ import annotations
 
-from apvlm.errors import ApvlmError, ConfigError
+from apvlm.core.errors import ApvlmError, ConfigError
 
 __all__ = [
     "VlmError",

@@ -129,7 +129,7 @@ class PolicyReply(ReplyModel):
         vertex: Label of the chosen grid vertex as drawn on the overlay (an opaque short
             string, e.g. ``"(1; 2; 0)"``), for discrete action spaces; else None.
         point: Chosen camera position ``(x, y, z)`` in grid units (the axes of the vertex
-            labels, fractions allowed; see :mod:`apvlm.actions`), for continuous action spaces;
+            labels, fractions allowed; see :mod:`apvlm.episode.actions`), for continuous action spaces;
             else None.
         rot_x_deg: Rotation about the base x axis in [deg]: ``-R``, 0 or ``R`` with ``R`` the
             action space's step (35 in the paper); the action-space models check the exact set.

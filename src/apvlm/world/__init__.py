@@ -1,5 +1,5 @@
 """Worlds the agent acts in: the MuJoCo simulation (``apvlm.world.sim``) and real arms."""
 
-from apvlm.world.base import Motion, Observation, World
+from apvlm.world.protocol import Motion, Observation, World
 
 __all__ = ["Motion", "Observation", "World"]

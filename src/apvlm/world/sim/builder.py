@@ -17,9 +17,9 @@ import cv2
 import mujoco
 import numpy as np
 
-from apvlm.camera import opencv_to_mujoco
-from apvlm.geometry import euler_xyz_to_matrix, make_transform, matrix_to_quat, quat_to_matrix
-from apvlm.markers import MarkerLayout, card_size, marker_image
+from apvlm.perception.camera import opencv_to_mujoco
+from apvlm.core.geometry import euler_xyz_to_matrix, make_transform, matrix_to_quat, quat_to_matrix
+from apvlm.perception.markers import MarkerLayout, card_size, marker_image
 from apvlm.world.sim.placement import Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
 

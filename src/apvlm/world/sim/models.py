@@ -13,7 +13,7 @@ import importlib.util
 import os
 from pathlib import Path
 
-from apvlm.errors import ModelNotFoundError
+from apvlm.core.errors import ModelNotFoundError
 
 __all__ = ["MENAGERIE_FOLDERS", "resolve_model"]
 

@@ -18,7 +18,7 @@ import mink
 import mujoco
 import numpy as np
 
-from apvlm.geometry import make_transform, matrix_to_quat, path_length, rotation_angle
+from apvlm.core.geometry import make_transform, matrix_to_quat, path_length, rotation_angle
 from apvlm.world.sim.builder import BuiltModel, WRIST_SITE
 
 __all__ = ["IKResult", "Plan", "MotionPlanner"]

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apvlm.geometry import rot_y, rot_z
+from apvlm.core.geometry import rot_y, rot_z
 
 __all__ = ["Part", "ObjectShape", "make_shape", "support_min_z"]
 

@@ -4,7 +4,7 @@ Every top-level object is posed by its ``euler_deg`` and then lifted so that its
 touches the table (z = 0) plus the file's ``pos[2]``: a tilted container rests on its rim edge
 without intersecting the table. A content object (``inside = "..."``) rests on its container's
 inside floor, slid towards the downhill side of the wall when the container is tilted, and takes
-the container's orientation. Jitter (see :mod:`apvlm.scene`) moves a container together with its
+the container's orientation. Jitter (see :mod:`apvlm.core.scene`) moves a container together with its
 contents, and the goal view with the target's group.
 """
 
@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from apvlm.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
-from apvlm.scene import Scene, SceneObject
+from apvlm.core.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
+from apvlm.core.scene import Scene, SceneObject
 from apvlm.world.sim.objects import ObjectShape, make_shape, support_min_z
 
 __all__ = ["PlacedObject", "Placement", "place_scene"]

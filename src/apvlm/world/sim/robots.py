@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from apvlm.errors import ConfigError
+from apvlm.core.errors import ConfigError
 
 __all__ = ["CameraConfig", "RobotSpec", "ROBOTS", "robot_spec"]
 

@@ -16,12 +16,12 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from apvlm.camera import Intrinsics
-from apvlm.errors import ConfigError
-from apvlm.geometry import look_down_rotation, make_transform, path_length
-from apvlm.markers import MarkerLayout, default_layout
-from apvlm.scene import Scene
-from apvlm.world.base import Motion, Observation
+from apvlm.perception.camera import Intrinsics
+from apvlm.core.errors import ConfigError
+from apvlm.core.geometry import look_down_rotation, make_transform, path_length
+from apvlm.perception.markers import MarkerLayout, default_layout
+from apvlm.core.scene import Scene
+from apvlm.world.protocol import Motion, Observation
 from apvlm.world.sim.builder import BuiltModel, build_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan

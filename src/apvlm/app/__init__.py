@@ -1,0 +1,1 @@
+"""Running things: one episode, a sweep, reports and benchmarks. Returns values; prints nothing."""

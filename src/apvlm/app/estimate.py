@@ -1,0 +1,72 @@
+"""What a sweep will cost before it runs (``apvlm eval --dry-run``): bounds from the price table.
+
+Per VLM call we assume ``text_tokens`` of prompt (instructions, Knowledge, reply schema),
+``image_tokens`` per image (about what GPT-4o bills for a 640 x 480 image at its default detail,
+and more than Claude bills), one image for the analyzer and two for the policy, and
+``reply_tokens`` out. An episode costs at least one analyzer call (answered from home) and at most
+``max_iterations`` analyzer calls plus a policy call for every iteration but the last (re-asks
+not counted). These are estimates for planning, not a bill: the sweep's real cost is recorded
+call by call and reported at the end.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from dataclasses import dataclass
+
+from apvlm.app.jobs import Job
+from apvlm.vlm.usage import PriceTable
+
+__all__ = ["CostEstimate", "estimate_cost"]
+
+_FREE = ("oracle", "random", "human", "replay", "ollama")
+_DEFAULT_MODEL = {"openai": "gpt-4o"}
+
+
+@dataclass(frozen=True)
+class CostEstimate:
+    """Cost bounds [USD] of the episodes of one VLM spec; ``None`` when its model has no price."""
+
+    vlm: str
+    episodes: int
+    low_usd: float | None
+    high_usd: float | None
+
+
+def _model(spec: str) -> tuple[str, str]:
+    provider, _, model = spec.partition(":")
+    return provider, model or _DEFAULT_MODEL.get(provider, "")
+
+
+def estimate_cost(
+    jobs: list[Job],
+    *,
+    prices: PriceTable | None = None,
+    max_iterations: int = 10,
+    text_tokens: int = 900,
+    image_tokens: int = 800,
+    reply_tokens: int = 150,
+) -> list[CostEstimate]:
+    """Cost bounds per VLM spec of ``jobs`` (see the module docs)."""
+    prices = prices if prices is not None else PriceTable.default()
+    counts: dict[str, int] = defaultdict(int)
+    moving: dict[str, int] = defaultdict(int)
+    for job in jobs:
+        counts[job.vlm] += 1
+        moving[job.vlm] += job.method != "NAP"
+    out = []
+    for spec, n in counts.items():
+        provider, model = _model(spec)
+        if provider in _FREE:
+            out.append(CostEstimate(spec, n, 0.0, 0.0))
+            continue
+        price = prices.price(model)
+        if price is None:
+            out.append(CostEstimate(spec, n, None, None))
+            continue
+        analyzer = price.cost(text_tokens + image_tokens, reply_tokens)
+        policy = price.cost(text_tokens + 2 * image_tokens, reply_tokens)
+        low = n * analyzer
+        high = n * max_iterations * analyzer + moving[spec] * (max_iterations - 1) * policy
+        out.append(CostEstimate(spec, n, low, high))
+    return out

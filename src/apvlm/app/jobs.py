@@ -1,0 +1,163 @@
+"""What a sweep runs: jobs (one episode each), the paper's protocols, and sweep files.
+
+A job is one episode: scene x robot x method x VLM x mode x seed. Its :attr:`Job.key` names its
+line in ``results.jsonl`` and its episode folder, so a rerun can tell what is done.
+
+Protocols (the paper's designs, with the VLM the user gives):
+
+- ``table1`` (Exp1, Table I): the UR5e, Exp1 Scenes 1 and 2 (``tin_upright``, ``mug_inclined``),
+  the eight action spaces, ten trials each: 160 episodes.
+- ``exp2`` (Exp2): the Panda, the three Exp2 scenes (``golfball_mug``, ``strawberry_cup``,
+  ``lego_cup_inclined``), AP-VLM with 3Dx against TGCSR, five trials each: 30 episodes.
+
+Trial ``i`` runs with seed ``base_seed + i``: the scene's jitter and, for models that sample,
+the sampling seed.
+
+A sweep file (TOML) spans any grid::
+
+    scenes = ["mug_inclined", "my_scene.toml"]
+    robots = ["panda", "ur5e"]
+    methods = ["3Dx", "3DD", "TGCSR"]     # action spaces and baselines
+    vlms = ["oracle", "openai:gpt-4o"]
+    trials = 5
+    base_seed = 0                         # optional
+    modes = ["two-call"]                  # optional
+    llm = "openai:gpt-4o-mini"            # optional: TGCSR's language model (default: the VLM)
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from apvlm.episode.actions import ACTION_SPACES
+from apvlm.methods.baselines import BASELINES
+from apvlm.core.errors import ConfigError
+from apvlm.core.scene import packaged_scenes
+
+__all__ = ["Job", "METHODS", "BASELINES", "PROTOCOLS", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
+
+METHODS = (*ACTION_SPACES, *BASELINES)
+
+
+@dataclass(frozen=True, order=True)
+class Job:
+    """One episode of a sweep."""
+
+    scene: str
+    robot: str
+    method: str
+    vlm: str
+    seed: int
+    mode: str = "two-call"
+    llm: str | None = None  # TGCSR's language model, when not the VLM itself
+
+    @property
+    def key(self) -> str:
+        """A stable, file-name-safe id, e.g. ``mug_inclined-1f3a9c2e__ur5e__3Dx__oracle__two-call__s3``.
+
+        The scene part carries a digest of the scene file's content, so an edited scene (or
+        another file of the same name) never passes for episodes already run.
+        """
+        vlm = re.sub(r"[^A-Za-z0-9._-]+", "-", self.vlm).strip("-")
+        scene = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(self.scene).stem)
+        llm = "" if self.llm is None else "+llm-" + re.sub(r"[^A-Za-z0-9._-]+", "-", self.llm).strip("-")
+        return (f"{scene}-{scene_digest(self.scene)}__{self.robot}__{self.method}__{vlm}{llm}__{self.mode}"
+                f"__s{self.seed}")
+
+    def as_dict(self) -> dict[str, object]:
+        return {"scene": self.scene, "robot": self.robot, "method": self.method, "vlm": self.vlm,
+                "seed": self.seed, "mode": self.mode, "llm": self.llm}
+
+
+@functools.lru_cache(maxsize=256)
+def scene_digest(scene: str) -> str:
+    """First 8 hex digits of the sha256 of a scene's file (packaged name or path); ``missing`` if none."""
+    packaged = packaged_scenes()
+    path = packaged.get(scene, Path(scene).expanduser())
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()[:8]
+    except OSError:
+        return "missing"
+
+
+PROTOCOLS: dict[str, dict[str, object]] = {
+    "table1": {"robots": ["ur5e"], "scenes": ["tin_upright", "mug_inclined"], "methods": list(ACTION_SPACES),
+               "trials": 10},
+    "exp2": {"robots": ["panda"], "scenes": ["golfball_mug", "strawberry_cup", "lego_cup_inclined"],
+             "methods": ["3Dx", "TGCSR"], "trials": 5},
+}
+
+
+class SweepSpec(BaseModel):
+    """A validated sweep file."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    scenes: list[str] = Field(min_length=1)
+    robots: list[str] = Field(default_factory=lambda: ["panda"], min_length=1)
+    methods: list[str] = Field(min_length=1)
+    vlms: list[str] = Field(default_factory=lambda: ["oracle"], min_length=1)
+    modes: list[str] = Field(default_factory=lambda: ["two-call"], min_length=1)
+    trials: int = Field(default=1, ge=1, le=10000)
+    base_seed: int = 0
+    llm: str | None = None
+
+    @field_validator("robots", "methods", "modes")
+    @classmethod
+    def _known(cls, value: list[str], info) -> list[str]:
+        allowed = {"robots": ["panda", "ur5e"], "methods": list(METHODS), "modes": ["two-call", "one-call"]}
+        choices = allowed[info.field_name]
+        bad = [v for v in value if v not in choices]
+        if bad:
+            raise ValueError(f"unknown {info.field_name[:-1]}(s) {bad}; choose from {choices}")
+        return value
+
+    def jobs(self) -> list[Job]:
+        return sweep_jobs(scenes=self.scenes, robots=self.robots, methods=self.methods, vlms=self.vlms,
+                          modes=self.modes, trials=self.trials, base_seed=self.base_seed, llm=self.llm)
+
+
+def sweep_jobs(*, scenes, robots, methods, vlms, trials: int, modes=("two-call",), base_seed: int = 0,
+               llm: str | None = None) -> list[Job]:
+    """The full grid, in a stable order (scene, robot, method, vlm, mode, trial).
+
+    ``llm`` applies to the TGCSR jobs only (the other methods use no language model).
+    """
+    return [
+        Job(scene=s, robot=r, method=m, vlm=v, seed=base_seed + t, mode=mode, llm=llm if m == "TGCSR" else None)
+        for s in scenes for r in robots for m in methods for v in vlms for mode in modes for t in range(trials)
+    ]
+
+
+def protocol_jobs(name: str, *, vlm: str, trials: int | None = None, base_seed: int = 0,
+                  llm: str | None = None) -> list[Job]:
+    """The jobs of a paper protocol (see the module docs)."""
+    if name not in PROTOCOLS:
+        raise ConfigError(f"unknown protocol {name!r}; choose one of {sorted(PROTOCOLS)}")
+    p = PROTOCOLS[name]
+    return sweep_jobs(scenes=p["scenes"], robots=p["robots"], methods=p["methods"], vlms=[vlm],
+                      trials=trials if trials is not None else int(p["trials"]), base_seed=base_seed, llm=llm)
+
+
+def load_sweep_file(path: str | Path) -> SweepSpec:
+    """Read and validate a sweep file; :class:`ConfigError` naming the field otherwise."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"sweep file {path} does not exist") from None
+    except tomllib.TOMLDecodeError as error:
+        raise ConfigError(f"sweep file {path}: invalid TOML: {error}") from None
+    try:
+        return SweepSpec.model_validate(data)
+    except ValidationError as error:
+        first = error.errors()[0]
+        loc = ".".join(str(p) for p in first["loc"])
+        raise ConfigError(f"sweep file {path}: {loc}: {first['msg'].removeprefix('Value error, ')}") from None

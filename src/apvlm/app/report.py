@@ -1,0 +1,238 @@
+"""``apvlm report DIR``: tables laid out like the paper's Table I, CSV, LaTeX and plots.
+
+Aggregates over the episodes of one (robot, VLM, mode) group, per scene and method:
+
+- **SR**: successes / episodes, with a Wilson 95 % interval; an episode succeeds when its final
+  answer matches one of the scene's accepted answers (:meth:`apvlm.core.scene.Scene.accepts`).
+- **TLP**: mean camera path length [m] over all episodes; **TLPS**: over the successful ones.
+- **PE**, **OE**: mean final position [m] and orientation [deg] error to the goal view.
+- **OSR**: the fraction (and, as the paper's table gives it, the count) of episodes whose path
+  came within 0.1 m of the goal view. The paper's counts are printed as it gives them (its 3DxN
+  Scene 1 count is 11 for ten trials).
+- Per episode: VLM calls, tokens, cost and wall time (means).
+
+Where the paper reports a number for a cell, it is printed beside ours as ``(paper: x)``.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from apvlm.records.results import ResultsFile
+from apvlm.core.stats import mean_sd, wilson_interval
+
+__all__ = ["PAPER", "summarise", "write_report"]
+
+# The paper's numbers. Table I (UR5, Exp1, ten trials per cell): method -> scene ->
+# (SR, TLP, TLPS, PE, OE or None, OSR count). Exp2 (Panda, five trials): successes per scene.
+_T1 = {
+    "NAP": ((0.0, 0.82, 0.0, 0.21, None, 0), (0.0, 0.83, 0.0, 0.26, None, 0)),
+    "2DA": ((1.0, 1.09, 1.09, 0.13, None, 9), (0.2, 1.98, 2.05, 0.30, None, 4)),
+    "2DNA": ((1.0, 0.78, 0.78, 0.129, None, 0), (0.2, 2.33, 3.51, 0.44, None, 1)),
+    "3DD": ((0.8, 1.36, 1.11, 0.173, None, 3), (0.3, 2.21, 1.94, 0.21, None, 3)),
+    "3DC": ((0.9, 1.00, 0.93, 0.155, None, 2), (0.2, 2.39, 2.00, 0.26, None, 6)),
+    "3Dx": ((0.8, 0.948, 0.85, 0.09, 82.78, 10), (0.5, 1.30, 1.13, 0.15, 39.92, 8)),
+    "3DxN": ((0.8, 0.956, 0.95, 0.08, 56.22, 11), (0.4, 1.46, 1.14, 0.22, 80.46, 4)),
+    "3Dxy": ((0.5, 0.961, 0.81, 0.138, 85.97, 9), (0.1, 1.68, 0.98, 0.19, 133.66, 8)),
+}
+_FIELDS = ("sr", "tlp", "tlps", "pe", "oe", "osr_count")
+PAPER: dict[tuple[str, str], dict[str, float | None]] = {
+    (method, scene): dict(zip(_FIELDS, cells[i]))
+    for method, cells in _T1.items()
+    for i, scene in enumerate(("tin_upright", "mug_inclined"))
+}
+for _scene, (_apvlm, _tgcsr) in {"golfball_mug": (5, 0), "strawberry_cup": (5, 0), "lego_cup_inclined": (1, 0)}.items():
+    PAPER[("3Dx", _scene)] = {"sr": _apvlm / 5}
+    PAPER[("TGCSR", _scene)] = {"sr": _tgcsr / 5}
+
+_METHOD_ORDER = ["NAP", "2DA", "2DNA", "3DD", "3DC", "3Dx", "3DxN", "3Dxy", "TGCSR", "NBV"]
+
+
+def _method_rank(method: str) -> tuple[int, str]:
+    return (_METHOD_ORDER.index(method) if method in _METHOD_ORDER else len(_METHOD_ORDER), method)
+
+
+def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One row per (robot, vlm, mode, scene, method) with the statistics of the module docs."""
+    cells: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        cells[(r["robot"], r["vlm"], r.get("mode", "two-call"), r["scene"], r.get("method") or r["action_space"])].append(r)
+    rows = []
+    for (robot, vlm, mode, scene, method), eps in cells.items():
+        n = len(eps)
+        k = sum(1 for e in eps if e.get("success"))
+        metric = lambda name, subset=eps: [e["metrics"].get(name) for e in subset]  # noqa: E731
+        hits = sum(1 for e in eps if e["metrics"].get("oracle_hit"))
+        successes = [e for e in eps if e.get("success")]
+        lo, hi = wilson_interval(k, n)
+        row = {
+            "robot": robot, "vlm": vlm, "mode": mode, "scene": scene, "method": method, "n": n,
+            "successes": k, "sr": k / n, "sr_lo": lo, "sr_hi": hi,
+            "osr": hits / n, "osr_count": hits,
+        }
+        for name, values in (("tlp", metric("tlp")), ("tlps", metric("tlp", successes)), ("pe", metric("pe")),
+                             ("oe", metric("oe_deg")), ("calls", metric("vlm_calls")),
+                             ("tokens", [(e["metrics"].get("tokens_in") or 0) + (e["metrics"].get("tokens_out") or 0)
+                                         for e in eps]),
+                             ("cost", metric("cost_usd")), ("wall", [e.get("wall_time_s") for e in eps]),
+                             ("steps_success", [e.get("n_steps") for e in successes])):
+            row[name], row[f"{name}_sd"] = mean_sd(values)
+        paper = PAPER.get((method, scene), {})
+        for field in _FIELDS:
+            row[f"paper_{field}"] = paper.get(field)
+        rows.append(row)
+    rows.sort(key=lambda r: (r["robot"], r["vlm"], r["mode"], r["scene"], _method_rank(r["method"])))
+    return rows
+
+
+def _num(value: float | None, digits: int = 2) -> str:
+    return "–" if value is None else f"{value:.{digits}f}"
+
+
+def _paper(value: float | None, digits: int = 2) -> str:
+    return "" if value is None else f" (paper: {value:.{digits}f})"
+
+
+def _groups(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict[str, Any]]]:
+    groups: dict[tuple[str, str, str], list[dict[str, Any]]] = defaultdict(list)
+    for r in rows:
+        groups[(r["robot"], r["vlm"], r["mode"])].append(r)
+    return groups
+
+
+def _markdown(rows: list[dict[str, Any]], *, source: str) -> str:
+    out = [f"# Sweep summary\n\nFrom `{source}`. SR with its Wilson 95 % interval; TLP, TLPS, PE in metres, "
+           "OE in degrees (mean ± sd); OSR as count/episodes. Numbers in brackets labelled *paper* are the "
+           "paper's (Table I: UR5, ten trials; Exp2: Panda, five trials).\n"]
+    for (robot, vlm, mode), group in _groups(rows).items():
+        scenes = sorted({r["scene"] for r in group})
+        out.append(f"## {robot}, VLM `{vlm}`, {mode}\n")
+        for scene in scenes:
+            cell_rows = [r for r in group if r["scene"] == scene]
+            out.append(f"### {scene}\n")
+            out.append("| method | n | SR [95% CI] | TLP, TLPS (m) | PE (m), OE (deg) | OSR | calls | tokens | "
+                       "cost ($) | wall (s) |")
+            out.append("|---|---|---|---|---|---|---|---|---|---|")
+            for r in cell_rows:
+                out.append(
+                    f"| {r['method']} | {r['n']} | {r['sr']:.2f} [{r['sr_lo']:.2f}, {r['sr_hi']:.2f}]"
+                    f"{_paper(r['paper_sr'])} | {_num(r['tlp'])} ± {_num(r['tlp_sd'])}, {_num(r['tlps'])}"
+                    f"{_paper(r['paper_tlp'])} | {_num(r['pe'])}, {_num(r['oe'], 1)}{_paper(r['paper_pe'])} | "
+                    f"{r['osr_count']}/{r['n']}{'' if r['paper_osr_count'] is None else ' (paper: %d)' % r['paper_osr_count']} | "
+                    f"{_num(r['calls'], 1)} | {_num(r['tokens'], 0)} | {_num(r['cost'], 4)} | {_num(r['wall'], 1)} |"
+                )
+            out.append("")
+    return "\n".join(out) + "\n"
+
+
+def _latex(rows: list[dict[str, Any]]) -> str:
+    out = []
+    for (robot, vlm, mode), group in _groups(rows).items():
+        scenes = sorted({r["scene"] for r in group})
+        methods = sorted({r["method"] for r in group}, key=_method_rank)
+        by = {(r["method"], r["scene"]): r for r in group}
+        cols = "|l|" + "c|c|c|c||" * len(scenes)
+        out.append(f"% {robot}, {vlm}, {mode}")
+        out.append("\\begin{tabular}{" + cols.rstrip("|").rstrip("|") + "|}\n\\hline")
+        out.append("\\textbf{Method} & " + " & ".join(
+            f"\\multicolumn{{4}}{{c|}}{{\\textbf{{{s.replace('_', chr(92) + '_')}}}}}" for s in scenes) + " \\\\ \\hline")
+        out.append(" & " + " & ".join(["SR & TLP, TLPS & PE, OE & OSR"] * len(scenes)) + " \\\\ \\hline")
+        for m in methods:
+            cells = []
+            for s in scenes:
+                r = by.get((m, s))
+                if r is None:
+                    cells.append(" & & & ")
+                    continue
+                cells.append(f"{r['sr']:.2f} & \\{{{_num(r['tlp'])}, {_num(r['tlps'])}\\}} & "
+                             f"\\{{{_num(r['pe'])}, {_num(r['oe'], 1)}\\}} & {r['osr_count']}")
+            out.append(f"{m} & " + " & ".join(cells) + " \\\\ \\hline")
+        out.append("\\end{tabular}\n")
+    return "\n".join(out).replace("–", "--")
+
+
+def _plots(rows: list[dict[str, Any]], out: Path) -> list[Path]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    for (robot, vlm, mode), group in _groups(rows).items():
+        scenes = sorted({r["scene"] for r in group})
+        methods = sorted({r["method"] for r in group}, key=_method_rank)
+        by = {(r["method"], r["scene"]): r for r in group}
+        tag = f"{robot}_{vlm}_{mode}".replace(":", "-").replace("/", "-")
+        width = 0.8 / max(1, len(scenes))
+        for metric, label, fname in (("sr", "success rate (Wilson 95% CI)", "sr"),
+                                     ("tlp", "camera path length TLP (m, mean ± sd)", "tlp"),
+                                     ("steps_success", "iterations to success (mean ± sd)", "steps")):
+            fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(methods) * max(1, len(scenes)) / 1.5), 3.6))
+            for i, scene in enumerate(scenes):
+                xs, ys, err_lo, err_hi, paper_x, paper_y = [], [], [], [], [], []
+                for j, m in enumerate(methods):
+                    r = by.get((m, scene))
+                    if r is None or r[metric] is None:
+                        continue
+                    x = j + (i - (len(scenes) - 1) / 2) * width
+                    xs.append(x)
+                    ys.append(r[metric])
+                    if metric == "sr":
+                        err_lo.append(r["sr"] - r["sr_lo"])
+                        err_hi.append(r["sr_hi"] - r["sr"])
+                        if r["paper_sr"] is not None:
+                            paper_x.append(x)
+                            paper_y.append(r["paper_sr"])
+                    else:
+                        sd = r[f"{metric}_sd"] or 0.0
+                        err_lo.append(sd)
+                        err_hi.append(sd)
+                ax.bar(xs, ys, width=width * 0.95, yerr=[err_lo, err_hi], capsize=3, label=scene)
+                if paper_x:
+                    ax.scatter(paper_x, paper_y, marker="_", s=200, color="black", zorder=3,
+                               label="paper" if i == 0 else None)
+            ax.set_xticks(range(len(methods)), methods)
+            ax.set_ylabel(label)
+            if metric == "sr":
+                ax.set_ylim(0, 1.05)
+            ax.set_title(f"{robot}, {vlm}, {mode}")
+            ax.legend(fontsize=8)
+            fig.tight_layout()
+            path = out / f"plot_{fname}_{tag}.png"
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
+def write_report(folder: str | Path) -> dict[str, Path | list[Path]]:
+    """Write ``summary.md``, ``summary.csv``, ``summary.tex`` and the plots into ``folder``.
+
+    Raises:
+        ConfigError: The folder holds no ``results.jsonl`` with episodes.
+    """
+    from apvlm.core.errors import ConfigError
+
+    folder = Path(folder)
+    records = ResultsFile(folder / "results.jsonl").load()
+    if not records:
+        raise ConfigError(f"{folder / 'results.jsonl'} holds no episodes; run `apvlm eval --out {folder}` first")
+    try:
+        rows = summarise(records)
+    except (KeyError, TypeError) as error:
+        raise ConfigError(f"{folder / 'results.jsonl'}: a record lacks the field {error}; "
+                          "it was not written by apvlm eval") from None
+    md = folder / "summary.md"
+    md.write_text(_markdown(rows, source=str(folder / "results.jsonl")), encoding="utf-8")
+    csv_path = folder / "summary.csv"
+    with csv_path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    tex = folder / "summary.tex"
+    tex.write_text(_latex(rows), encoding="utf-8")
+    plots = _plots(rows, folder)
+    return {"markdown": md, "csv": csv_path, "latex": tex, "plots": plots}

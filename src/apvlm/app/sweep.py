@@ -1,0 +1,279 @@
+"""Sweeps: run jobs on a local process pool or a Ray cluster, resumably, with a progress bar.
+
+Every job is one episode written to ``<out>/episodes/<key>/`` and, once finished, one line of
+``<out>/results.jsonl`` (the episode record without its per-step detail, plus ``key`` and
+``episode_dir``). Rerunning with the same ``out`` runs only the jobs whose key is missing, so a
+killed sweep loses only the episodes in flight and every episode ends up recorded exactly once.
+
+A job that raises (a bug, a missing key discovered late) or whose worker dies does not stop the
+others: it is logged to ``<out>/errors.jsonl``, left out of the results, and tried again by the
+next rerun. One sweep at a time may run on a folder (a lock file says so).
+"""
+
+from __future__ import annotations
+
+import fcntl
+import io
+import json
+import multiprocessing
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from tqdm import tqdm
+
+from apvlm.core.errors import ConfigError
+from apvlm.app.jobs import Job
+from apvlm.records.results import ResultsFile
+
+__all__ = ["SweepOutcome", "run_job", "run_sweep"]
+
+
+def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Run one job and return its results line (runs in a worker process or Ray task)."""
+    from apvlm.episode.loop import AgentConfig
+    from apvlm.app.run import RunOptions, run_one
+
+    folder = Path(out) / "episodes" / job.key
+    options = RunOptions(
+        scene=job.scene,
+        robot=job.robot,
+        vlm=job.vlm,
+        seed=job.seed,
+        agent=AgentConfig(action_space=job.method, mode=job.mode),
+        out=folder,
+        llm=job.llm,
+        client_options=tuple(sorted((client_options or {}).items())),
+    )
+    _, path = run_one(options, out=io.StringIO())
+    record = json.loads(path.read_text(encoding="utf-8"))
+    record = {k: v for k, v in record.items() if k not in ("steps", "trajectory")}
+    record.update(key=job.key, method=job.method, job=job.as_dict(), episode_dir=f"episodes/{job.key}",
+                  n_steps=len(json.loads(path.read_text(encoding="utf-8"))["steps"]))
+    return record
+
+
+def _safe_run(job: Job, out: str, client_options: dict[str, Any] | None) -> dict[str, Any]:
+    try:
+        return {"ok": True, "record": run_job(job, out, client_options)}
+    except Exception as error:  # noqa: BLE001 - one job's failure must not end the sweep
+        return {"ok": False, "key": job.key, "job": job.as_dict(),
+                "error": f"{type(error).__name__}: {error}".splitlines()[0][:500],
+                "traceback": traceback.format_exc(limit=8)}
+
+
+@dataclass
+class SweepOutcome:
+    """What a sweep did: how many jobs ran now, were done before, failed, or were skipped."""
+
+    total: int
+    skipped_done: int
+    finished: int
+    failed: int
+    stopped_by_budget: bool
+    results: Path
+
+
+class _Progress:
+    def __init__(self, total: int, done: list[dict[str, Any]], *, enabled: bool) -> None:
+        self.bar = tqdm(total=total, initial=len(done), unit="ep", disable=not enabled, dynamic_ncols=True)
+        self.successes = sum(1 for r in done if r.get("success"))
+        self.count = len(done)
+        self.cost = 0.0
+        self._show()
+
+    def add(self, record: dict[str, Any]) -> None:
+        self.count += 1
+        self.successes += bool(record.get("success"))
+        self.cost += float((record.get("metrics") or {}).get("cost_usd") or 0.0)
+        self.bar.update(1)
+        self._show()
+
+    def _show(self) -> None:
+        rate = self.successes / self.count if self.count else 0.0
+        self.bar.set_postfix_str(f"SR {rate:.2f}, cost ${self.cost:.2f}")
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _local(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int,
+           should_stop: Callable[[], bool]) -> Iterable[dict[str, Any]]:
+    if workers <= 1:
+        for job in jobs:
+            if should_stop():
+                return
+            yield _safe_run(job, out, options)
+        return
+    # spawn: every worker starts clean and makes its own GL context (one renderer per worker).
+    context = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+        pending: set[Future] = set()
+        jobs_of: dict[Future, Job] = {}
+        queue = list(jobs)
+        while queue or pending:
+            while queue and len(pending) < 2 * workers and not should_stop():
+                job = queue.pop(0)
+                future = pool.submit(_safe_run, job, out, options)
+                jobs_of[future] = job
+                pending.add(future)
+            if should_stop():
+                queue.clear()
+                pending = {f for f in pending if not f.cancel()}  # episodes not started yet are dropped
+            if not pending:
+                break
+            finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in finished:
+                try:
+                    yield future.result()
+                except Exception as error:  # noqa: BLE001 - a worker died (e.g. a crash in native code)
+                    job = jobs_of[future]
+                    yield {"ok": False, "key": job.key, "job": job.as_dict(),
+                           "error": f"worker failed: {type(error).__name__}: {error}".splitlines()[0][:500]}
+                    if isinstance(error, BrokenProcessPool):
+                        for other in pending:  # the whole pool is gone: the rest rerun next time
+                            other_job = jobs_of[other]
+                            yield {"ok": False, "key": other_job.key, "job": other_job.as_dict(),
+                                   "error": "worker pool broke before this episode finished"}
+                        return
+
+
+def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int, address: str | None,
+         should_stop: Callable[[], bool]) -> Iterable[dict[str, Any]]:
+    try:
+        import ray
+    except ImportError:
+        raise ConfigError("the ray executor needs Ray: pip install 'apvlm[ray]'") from None
+    started_here = not ray.is_initialized()
+    if started_here:
+        ray.init(address=address, include_dashboard=False, log_to_driver=False,
+                 **({} if address else {"num_cpus": max(1, workers)}))
+    remote = ray.remote(num_cpus=1)(_safe_run)
+    try:
+        queue = list(jobs)
+        pending = []
+        limit = 2 * max(1, workers)
+        jobs_of = {}
+        while queue or pending:
+            while queue and len(pending) < limit and not should_stop():
+                job = queue.pop(0)
+                ref = remote.remote(job, out, options)
+                jobs_of[ref] = job
+                pending.append(ref)
+            if should_stop():
+                queue.clear()
+            if not pending:
+                break
+            if should_stop():
+                for ref in pending:
+                    ray.cancel(ref)  # queued tasks are dropped; a running one finishes or is interrupted
+            finished, pending = ray.wait(pending, num_returns=1)
+            for ref in finished:
+                try:
+                    yield ray.get(ref)
+                except Exception as error:  # noqa: BLE001 - a cancelled or crashed task
+                    job = jobs_of[ref]
+                    yield {"ok": False, "key": job.key, "job": job.as_dict(),
+                           "error": f"ray task failed: {type(error).__name__}".splitlines()[0]}
+    finally:
+        if started_here:
+            ray.shutdown()
+
+
+def run_sweep(
+    jobs: list[Job],
+    out: str | Path,
+    *,
+    workers: int = 1,
+    executor: str = "local",
+    address: str | None = None,
+    client_options: dict[str, Any] | None = None,
+    budget_usd: float | None = None,
+    progress: bool = True,
+    log: Callable[[str], None] = lambda line: None,
+) -> SweepOutcome:
+    """Run the jobs not yet recorded in ``out``; see the module docs.
+
+    Args:
+        jobs: The whole sweep (done ones are skipped).
+        out: The sweep folder.
+        workers: Parallel episodes (processes, or Ray CPUs for a local Ray instance).
+        executor: ``local`` or ``ray``.
+        address: Ray cluster address (``auto``, ``ray://host:10001``); None starts a local instance.
+            Episode folders are written by the workers, so on a cluster ``out`` must be a path
+            every node sees (a shared file system).
+        client_options: Extra arguments for every episode's VLM client (``make_client``).
+        budget_usd: Stop submitting new episodes once the sweep's new episodes cost this much.
+        progress: Show the progress bar (done/total, running success rate, ETA, cost).
+        log: Where one-line messages go (the CLI prints them).
+    """
+    if executor not in ("local", "ray"):
+        raise ConfigError(f"unknown executor {executor!r}; choose 'local' or 'ray'")
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ConfigError(f"cannot use {out} as the sweep folder: {error.strerror}") from None
+    lock = open(out / ".lock", "w")  # noqa: SIM115 - held for the whole sweep
+    try:
+        fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        lock.close()
+        raise ConfigError(f"another apvlm eval is running on {out}; wait for it or use another --out") from None
+    try:
+        return _run_locked(jobs, out, workers=workers, executor=executor, address=address,
+                           client_options=client_options, budget_usd=budget_usd, progress=progress, log=log)
+    finally:
+        lock.close()
+
+
+def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, address: str | None,
+                client_options: dict[str, Any] | None, budget_usd: float | None, progress: bool,
+                log: Callable[[str], None]) -> SweepOutcome:
+    results = ResultsFile(out / "results.jsonl")
+    dropped = results.repair()
+    if dropped:
+        log(f"dropped {dropped} torn line(s) from {results.path}; those episodes run again")
+    keys = [j.key for j in jobs]
+    if len(set(keys)) != len(keys):
+        raise ConfigError("the sweep lists the same episode twice")
+    done_records = [r for r in results.load() if r.get("key") in set(keys)]
+    done = {r["key"] for r in done_records}
+    todo = [j for j in jobs if j.key not in done]
+    if done:
+        log(f"{len(done)} of {len(jobs)} episodes already in {results.path}; running the other {len(todo)}")
+    bar = _Progress(len(jobs), done_records, enabled=progress)
+    spent = 0.0
+    stopped = False
+
+    def should_stop() -> bool:
+        return budget_usd is not None and spent >= budget_usd
+
+    finished = failed = 0
+    stream = (_local(todo, str(out), client_options, workers, should_stop) if executor == "local"
+              else _ray(todo, str(out), client_options, workers, address, should_stop))
+    errors = ResultsFile(out / "errors.jsonl")
+    try:
+        for item in stream:
+            if item["ok"]:
+                record = item["record"]
+                results.append(record)
+                spent += float((record.get("metrics") or {}).get("cost_usd") or 0.0)
+                finished += 1
+                bar.add(record)
+            else:
+                failed += 1
+                errors.append({**item, "at": datetime.now(UTC).isoformat()})
+                log(f"episode {item['key']} failed: {item['error']}")
+    finally:
+        bar.close()
+    if should_stop() and finished + failed < len(todo):
+        stopped = True
+        log(f"budget of ${budget_usd:.2f} reached (${spent:.2f} spent): stopped with "
+            f"{len(todo) - finished - failed} episode(s) not run; rerun with a larger --budget-usd to continue")
+    return SweepOutcome(len(jobs), len(done), finished, failed, stopped, results.path)

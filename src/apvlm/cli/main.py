@@ -1,0 +1,323 @@
+"""The ``apvlm`` command.
+
+Library code raises :class:`~apvlm.core.errors.ApvlmError`; this module is the only place that turns
+errors into one line on stderr and an exit code (2 for usage, configuration or environment
+errors).
+"""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+from typing import Any
+
+from apvlm.core.errors import ApvlmError, ConfigError
+
+__all__ = ["main"]
+
+
+def _cmd_scenes(args: argparse.Namespace) -> int:
+    from apvlm.core.scene import load_scene, packaged_scenes
+
+    if args.check:
+        scene = load_scene(args.check)
+        print(f"{args.check}: ok ({scene.name}: {len(scene.objects)} objects, target {scene.target.name!r})")
+        return 0
+    if args.render:
+        from apvlm.app.scene_renders import render_scenes
+
+        for line in render_scenes(Path(args.render), robot=args.robot):
+            print(line)
+        print(f"images written under {Path(args.render).resolve()}")
+        return 0
+    for name in packaged_scenes():
+        scene = load_scene(name)
+        print(f"{name:20s} {scene.query:28s} {scene.description}")
+    return 0
+
+
+def _agent_config(args: argparse.Namespace):
+    from apvlm.episode.loop import AgentConfig
+
+    return AgentConfig(
+        action_space=args.action_space,
+        mode=args.mode,
+        max_iterations=args.max_iterations,
+        confidence_threshold=args.confidence,
+        on_refused=args.on_refused,
+    )
+
+
+def _default_run_folder(args: argparse.Namespace) -> str:
+    vlm = re.sub(r"[^A-Za-z0-9._-]+", "-", args.vlm).strip("-")
+    return f"{Path(args.scene).stem}_{args.robot}_{args.action_space}_{vlm}_s{args.seed}"
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from apvlm.app.run import RunOptions, run_one
+
+    options = RunOptions(
+        scene=args.scene,
+        robot=args.robot,
+        vlm=args.vlm,
+        seed=args.seed,
+        agent=_agent_config(args),
+        out=Path(args.out) if args.out else Path("runs") / _default_run_folder(args),
+        llm=args.llm,
+        client_options=tuple(sorted(_client_options(args).items())),
+    )
+    _, record = run_one(options)
+    _look(record.parent, video=args.video, fps=args.video_fps, rerun=args.rerun)
+    return 0
+
+
+def _look(folder: Path, *, video: bool = False, fps: int = 15, rerun: bool = False) -> None:
+    """Write the episode page (and the video and rerun recording when asked) of an episode folder."""
+    from apvlm.viewer import write_episode_page
+
+    print(f"page: {write_episode_page(folder)}")
+    if video:
+        from apvlm.viewer.video import render_episode_video
+
+        result = render_episode_video(folder, fps=fps)
+        print(f"video: {result.path} ({result.frames} frames at {result.fps} fps)")
+    if rerun:
+        from apvlm.viewer.rerun_export import write_rerun_recording
+
+        print(f"rerun recording: {write_rerun_recording(folder)}")
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from apvlm.episode.loop import AgentConfig
+    from apvlm.app.run import RunOptions, run_one
+
+    print("apvlm demo: one AP-VLM episode on the inclined-mug scene (Exp1 Scene 2), 3Dx action space,\n"
+          "driven by the ground-truth oracle (an upper bound that reads the simulator; no API key needed).\n")
+    run_one(RunOptions(scene="mug_inclined", robot=args.robot, vlm="oracle", seed=0,
+                       agent=AgentConfig(action_space="3Dx"), out=Path(args.out)))
+    print(f"views and overlays: {Path(args.out).resolve()}/step_*_view.png, step_*_overlay.png")
+    _look(Path(args.out))
+    return 0
+
+
+def _cmd_eval(args: argparse.Namespace) -> int:
+    from apvlm.app.jobs import load_sweep_file, protocol_jobs
+    from apvlm.app.report import write_report
+    from apvlm.app.sweep import run_sweep
+
+    if bool(args.protocol) == bool(args.sweep):
+        raise ConfigError("give exactly one of --protocol and --sweep")
+    if args.protocol:
+        jobs = protocol_jobs(args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed,
+                             llm=args.llm)
+    else:
+        spec = load_sweep_file(args.sweep)
+        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials),
+                                      ("llm", args.llm)) if v is not None}
+        jobs = spec.model_copy(update=updates).jobs()
+    options = _client_options(args)
+    _check_sweep(jobs, options)
+    if args.dry_run:
+        from apvlm.app.estimate import estimate_cost
+        from apvlm.records.results import ResultsFile
+
+        done = ResultsFile(Path(args.out) / "results.jsonl").done_keys()
+        todo = [j for j in jobs if j.key not in done]
+        print(f"apvlm eval --dry-run: {len(jobs)} episodes, {len(jobs) - len(todo)} already done in {args.out}")
+        for e in estimate_cost(todo):
+            cost = ("no price for this model (see apvlm.vlm.usage)" if e.low_usd is None
+                    else f"${e.low_usd:.2f} to ${e.high_usd:.2f}")
+            print(f"  {e.vlm}: {e.episodes} episode(s) to run, estimated {cost}")
+        return 0
+    print(f"apvlm eval: {len(jobs)} episodes into {args.out} ({args.executor}, {args.workers} worker(s))")
+    outcome = run_sweep(jobs, args.out, workers=args.workers, executor=args.executor, address=args.address,
+                        client_options=options, budget_usd=args.budget_usd, progress=not args.no_progress,
+                        log=lambda line: print(f"apvlm eval: {line}", file=sys.stderr))
+    done = outcome.skipped_done + outcome.finished
+    print(f"apvlm eval: {outcome.finished} episode(s) run now, {outcome.skipped_done} done before, "
+          f"{outcome.failed} failed; {done} of {outcome.total} recorded in {outcome.results}")
+    if done:
+        from apvlm.viewer import write_sweep_page
+
+        written = write_report(args.out)
+        print(f"apvlm eval: summary in {written['markdown']} and {written['csv']}; "
+              f"browse it in {write_sweep_page(args.out)}")
+    if outcome.failed:
+        print(f"apvlm eval: {outcome.failed} episode(s) failed (see {Path(args.out) / 'errors.jsonl'}); "
+              "rerun the same command to retry them", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _check_sweep(jobs: list, options: dict[str, Any]) -> None:
+    """Fail at start, with one line, on a bad scene or VLM rather than once per episode."""
+    from apvlm.app.run import GROUND_TRUTH_SPECS, client_kwargs
+    from apvlm.core.scene import load_scene
+    from apvlm.vlm import make_client
+
+    for scene in sorted({j.scene for j in jobs}):
+        load_scene(scene)
+    extra = dict(options)
+    base_url = extra.pop("base_url", None)
+    for spec in sorted(({j.vlm for j in jobs} | {j.llm for j in jobs if j.llm}) - set(GROUND_TRUTH_SPECS)):
+        make_client(spec, base_url=base_url, **client_kwargs(extra)).preflight()
+
+
+def _cmd_report(args: argparse.Namespace) -> int:
+    from apvlm.app.report import write_report
+
+    from apvlm.viewer import write_sweep_page
+
+    folder = Path(args.folder)
+    if (folder / "episode.json").exists():  # one episode's folder
+        _look(folder)
+        return 0
+    written = write_report(folder)
+    for kind in ("markdown", "csv", "latex"):
+        print(f"{kind}: {written[kind]}")
+    for plot in written["plots"]:
+        print(f"plot: {plot}")
+    print(f"page: {write_sweep_page(folder)}")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from apvlm.app.bench import main as bench_main
+
+    print(bench_main())
+    return 0
+
+
+def _add_client_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--base-url", help="API root for openai-compatible servers (or to override a provider's)")
+    parser.add_argument("--cache", metavar="DIR", help="cache VLM replies in DIR (a hit sends no request)")
+    parser.add_argument("--cache-mode", choices=["read-write", "read-only"], default="read-write")
+    parser.add_argument("--prices", metavar="FILE", help="price table (TOML/JSON) over the built-in one")
+
+
+def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
+    from apvlm.episode.actions import ACTION_SPACES
+    from apvlm.methods.baselines import BASELINES
+
+    parser.add_argument("--action-space", default="3Dx", choices=[*ACTION_SPACES, *BASELINES],
+                        help="an AP-VLM action space, or a baseline (TGCSR, NBV); default 3Dx")
+    parser.add_argument("--mode", default="two-call", choices=["two-call", "one-call"])
+    parser.add_argument("--max-iterations", type=_positive_int, default=10)
+    parser.add_argument("--confidence", type=_unit_float, default=0.7, help="answer threshold (default 0.7)")
+    parser.add_argument("--on-refused", default="reask", choices=["reask", "nearest"],
+                        help="what to do with an invalid or unreachable action")
+
+
+def _positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def _unit_float(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must lie in [0, 1], got {value}")
+    return value
+
+
+def _client_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Options every episode's VLM client is built with (plain values: they go to worker processes)."""
+    options: dict[str, Any] = {}
+    if args.base_url:
+        options["base_url"] = args.base_url
+    if args.cache:
+        options["cache"] = str(Path(args.cache).expanduser())
+        options["cache_mode"] = args.cache_mode
+    if args.prices:
+        options["prices"] = str(Path(args.prices).expanduser())
+    return options
+
+
+def _parser() -> argparse.ArgumentParser:
+    from apvlm import __version__
+
+    parser = argparse.ArgumentParser(prog="apvlm", description="AP-VLM: scene exploration by vision-language models")
+    parser.add_argument("--version", action="version", version=f"apvlm {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    scenes = sub.add_parser("scenes", help="list the packaged scenes, or validate a scene file")
+    scenes.add_argument("--check", metavar="FILE", help="validate this scene file (or packaged name)")
+    scenes.set_defaults(func=_cmd_scenes)
+
+    from apvlm.cli.overlay import add_overlay_parser
+
+    add_overlay_parser(sub)
+
+    scenes.add_argument("--render", metavar="DIR", help="render every scene from home, goal and the side")
+    scenes.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
+
+    run = sub.add_parser("run", help="run one episode")
+    run.add_argument("--scene", required=True, help="packaged scene name or TOML file")
+    run.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
+    run.add_argument("--vlm", default="oracle", help="oracle, random, human, replay:DIR, openai:MODEL, "
+                     "anthropic:MODEL, gemini:MODEL, ollama:MODEL, openai-compatible:MODEL (default oracle)")
+    _add_client_arguments(run)
+    run.add_argument("--llm", help="TGCSR's language model (default: the --vlm model)")
+    run.add_argument("--seed", type=int, default=0)
+    run.add_argument("--out", help="episode folder (default runs/<scene>_<space>_<seed>)")
+    run.add_argument("--video", action="store_true", help="also write episode.mp4 (GIF without an encoder)")
+    run.add_argument("--video-fps", type=_positive_int, default=15)
+    run.add_argument("--rerun", action="store_true", help="also write episode.rrd (needs apvlm[rerun])")
+    _add_agent_arguments(run)
+    run.set_defaults(func=_cmd_run)
+
+    ev = sub.add_parser("eval", help="run a paper protocol or a sweep file, resumably")
+    ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
+    ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
+    ev.add_argument("--vlm", help="VLM spec (default oracle for protocols; overrides a sweep file's vlms)")
+    ev.add_argument("--llm", help="TGCSR's language model (default: the VLM)")
+    _add_client_arguments(ev)
+    ev.add_argument("--trials", type=_positive_int, help="trials per cell (overrides the protocol's or file's)")
+    ev.add_argument("--base-seed", type=int, default=0, help="seed of the first trial (default 0)")
+    ev.add_argument("--workers", type=_positive_int, default=1, help="parallel episodes (default 1)")
+    ev.add_argument("--executor", choices=["local", "ray"], default="local")
+    ev.add_argument("--address", help="Ray cluster address (default: start a local Ray instance)")
+    ev.add_argument("--budget-usd", type=float, help="stop starting episodes once this much is spent")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar")
+    ev.add_argument("--dry-run", action="store_true", help="list what would run and estimate its cost; run nothing")
+    ev.add_argument("--out", required=True, help="sweep folder; rerun with the same folder to resume")
+    ev.set_defaults(func=_cmd_eval)
+
+    report = sub.add_parser("report", help="tables (Markdown, CSV, LaTeX), plots and pages of a sweep "
+                            "folder, or the page of an episode folder")
+    report.add_argument("folder")
+    report.set_defaults(func=_cmd_report)
+
+    bench = sub.add_parser("bench", help="per-stage timings of the simulated world, as JSON")
+    bench.set_defaults(func=_cmd_bench)
+
+    demo = sub.add_parser("demo", help="one oracle episode on the inclined-mug scene, no API key needed")
+    demo.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
+    demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
+    demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``apvlm`` console script."""
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ApvlmError as error:
+        print(f"apvlm: error: {error}", file=sys.stderr)
+        return 2
+    except OSError as error:  # a folder or file the user named cannot be used
+        where = f": {error.filename}" if error.filename else ""
+        print(f"apvlm: error: {error.strerror or error}{where}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("apvlm: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,435 @@
+"""The AP-VLM loop: Perception Analyzer, Enhanced Observation, Active Perception Policy, Knowledge.
+
+One episode (paper, "Iterative Exploration Process"): the camera starts at the home view and
+takes o_0. At each iteration the analyzer judges the current view; when it answers with a
+confidence at or above the threshold the episode ends. Otherwise the Enhanced Observation draws
+the grid over the view, the policy (given the overlay, o_0 unless the space is 3DxN, and the
+Knowledge) names an action, the action is validated against the action space and the robot
+(reachability, collisions), the camera moves, and the next view is taken. After
+``max_iterations`` analyzer verdicts the episode ends with the best answer given so far.
+
+Modes: ``two-call`` (the paper's: one analyzer call, then one policy call per iteration) and
+``one-call`` (one reply that either answers or moves). Both are recorded the same way.
+
+Failures are recorded outcomes, never exceptions: an invalid or unreachable action is explained
+to the model, which is asked again (at most ``max_reasks`` times), or, with
+``on_refused="nearest"``, replaced by the nearest reachable candidate of the space; a failed VLM
+call ends the iteration's motion (the camera stays) and the loop goes on.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+
+from apvlm.episode.actions import (
+    Action,
+    ActionError,
+    ActionSpace,
+    action_from_reply,
+    action_space,
+    candidate_actions,
+    make_grid,
+)
+from apvlm.core.errors import ConfigError
+from apvlm.episode.metrics import episode_metrics
+from apvlm.perception.grid import Grid
+from apvlm.episode.knowledge import Knowledge, Visit
+from apvlm.perception.overlay import EnhancedObserver
+from apvlm.vlm import CallRecord, Request, VLMClient
+from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
+from apvlm.world.protocol import Observation
+from apvlm.world.sim.world import SimWorld
+
+__all__ = [
+    "AgentConfig",
+    "Step",
+    "Episode",
+    "conclude",
+    "run_episode",
+    "describe_action_space",
+    "reply_models",
+]
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """How the agent runs; defaults reproduce the paper.
+
+    Attributes:
+        action_space: One of the eight spaces (see :mod:`apvlm.episode.actions`).
+        mode: ``two-call`` or ``one-call``.
+        max_iterations: Analyzer verdicts before the episode ends (paper: 10).
+        confidence_threshold: Confidence at which an answer ends the episode (paper: "a high
+            certainty score"; we use 0.7).
+        max_reasks: How often the policy is asked again after an invalid or refused action.
+        on_refused: ``reask`` (tell the model why and ask again) or ``nearest`` (use the nearest
+            reachable candidate of the space instead).
+    """
+
+    action_space: str = "3Dx"
+    mode: Literal["two-call", "one-call"] = "two-call"
+    max_iterations: int = 10
+    confidence_threshold: float = 0.7
+    max_reasks: int = 2
+    on_refused: Literal["reask", "nearest"] = "reask"
+
+    def __post_init__(self) -> None:
+        if self.max_iterations < 1:
+            raise ConfigError(f"max_iterations must be at least 1, got {self.max_iterations}")
+        if self.max_reasks < 0:
+            raise ConfigError(f"max_reasks must be at least 0, got {self.max_reasks}")
+        if self.confidence_threshold < 0:
+            raise ConfigError(f"confidence_threshold must not be negative, got {self.confidence_threshold}")
+        if self.mode not in ("two-call", "one-call"):
+            raise ConfigError(f"mode must be 'two-call' or 'one-call', not {self.mode!r}")
+        if self.on_refused not in ("reask", "nearest"):
+            raise ConfigError(f"on_refused must be 'reask' or 'nearest', not {self.on_refused!r}")
+
+
+@dataclass
+class Step:
+    """One iteration of an episode.
+
+    Attributes:
+        index: Iteration number, 0 at home.
+        T_base_cam: (4, 4) camera pose when the view was taken.
+        observation: The raw view.
+        overlay: The Enhanced Observation shown to the policy (None when not needed).
+        overlay_source: Where the grid's pose came from (markers, fallback, kinematics).
+        calls: The VLM calls of the iteration, in order.
+        analysis: The analyzer's parsed verdict, or None.
+        attempts: One line per proposed action: what was proposed and what became of it.
+        action: The executed action, or None.
+        motion: ``{"ok", "reason", "length", "duration"}`` of the executed motion, or None.
+        camera_path: (N, 3) executed camera path of the motion [m] (empty when none).
+        outcome: What the iteration ended with (``answered``, ``moved``, ``no_action: ...``, ...).
+    """
+
+    index: int
+    T_base_cam: np.ndarray
+    observation: Observation
+    overlay: np.ndarray | None = None
+    overlay_source: str | None = None
+    calls: list[CallRecord] = field(default_factory=list)
+    analysis: AnalyzerReply | None = None
+    attempts: list[str] = field(default_factory=list)
+    action: Action | None = None
+    motion: dict[str, Any] | None = None
+    camera_path: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    outcome: str = ""
+
+
+@dataclass
+class Episode:
+    """A finished episode: its steps, answer, termination and metrics.
+
+    Attributes:
+        answer: The final answer: the one that ended the episode with a confidence at or above the
+            threshold (``termination == "answered"``); empty otherwise.
+        confidence: Its confidence.
+        success: Whether the final answer matches one of the scene's accepted answers. An episode
+            that never reached the threshold has no final answer and does not succeed.
+        best_guess: The most confident answer given at all, even below the threshold (for
+            analysis only; it never counts as success).
+    """
+
+    query: str
+    config: AgentConfig
+    steps: list[Step]
+    answer: str
+    confidence: float
+    success: bool
+    termination: str
+    trajectory: np.ndarray
+    metrics: dict[str, Any]
+    best_guess: str = ""
+
+
+def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[Step], trajectory: np.ndarray,
+             termination: str, answer: str = "", confidence: float = 0.0, best_guess: str = "",
+             extra_metrics: dict[str, Any] | None = None) -> Episode:
+    """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
+
+    ``answer`` counts only when ``termination`` is ``answered`` (see :class:`Episode`).
+    """
+    final = answer if termination == "answered" else ""
+    trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
+    return Episode(
+        query=query,
+        config=config,
+        steps=steps,
+        answer=final,
+        confidence=confidence if final else 0.0,
+        success=bool(final) and world.scene.accepts(final),
+        termination=termination,
+        trajectory=trajectory,
+        metrics={**episode_metrics(world, trajectory, steps), **(extra_metrics or {})},
+        best_guess=best_guess or final,
+    )
+
+
+def describe_action_space(space: ActionSpace, grid: Grid) -> str:
+    """The action space explained to the policy (prompt variable ``$action_space``)."""
+    nx, ny, nz = grid.shape
+    heights = ", ".join(f"{k} = {h:.2f} m" for k, h in enumerate(grid.heights_base))
+    axes = (
+        f"The grid's x index runs from 0 to {nx - 1} across the table (left to right in the home view), "
+        f"its y index from 0 to {ny - 1} away from the robot (bottom to top in the home view); "
+        f"neighbouring vertices are {grid.spec.spacing_xy:.2f} m apart."
+    )
+    if space.grid == "2D":
+        label = "labelled '(x; y)' in the image" if space.labels else "not labelled in the image: count the lines"
+        where = (f"You move the camera above one vertex of the flat grid drawn over the table (vertices {label}). "
+                 f"{axes} The camera then looks straight down from {space.plane_camera_height:.2f} m.")
+        answer = "Reply with the vertex as 'vertex': '(x; y)'."
+    elif space.target == "vertex":
+        where = (f"You move the camera to one vertex of the 3D grid, labelled '(x; y; z)'. {axes} "
+                 f"The level z is a height above the table: {heights}; level 0 is the table itself and not "
+                 "allowed. The camera looks straight down from there.")
+        answer = "Reply with the vertex as 'vertex': '(x; y; z)'."
+    else:
+        where = (f"You move the camera to any point inside the 3D grid, given in grid units as "
+                 f"'point': [x, y, z] (fractions allowed, e.g. [1.5, 2, 2.5]). {axes} z is the level: "
+                 f"{heights}; points below z = 0.5 are on the table and not allowed. "
+                 "The camera looks straight down from there.")
+        answer = ""
+        if space.rotations:
+            step = int(round(space.rotation_deg))
+            turns = ["'rot_x_deg': +%d tilts the view away from the robot (towards the top of the home image), "
+                     "-%d towards the robot" % (step, step)]
+            if "y" in space.rotations:
+                turns.append("'rot_y_deg': +%d tilts the view to the left of the home image, -%d to the right"
+                             % (step, step))
+            answer = ("You may also rotate the camera by %d degrees: " % step + "; ".join(turns)
+                      + "; 0 keeps it looking straight down.")
+    return f"{where} {answer}".strip()
+
+
+def reply_models(space: ActionSpace, grid: Grid) -> tuple[type, type]:
+    """The (policy, one-call) reply models of a moving action space: only the fields it allows,
+    the vertex labels the camera may go to, or the cube's bounds in grid units."""
+    kwargs: dict[str, Any] = dict(target=space.target, rotations=space.rotations,
+                                  rotation_deg=int(round(space.rotation_deg)))
+    if space.target == "vertex":
+        kwargs["vertices"] = sorted({a.vertex for a in candidate_actions(space, grid)})
+    else:
+        nx, ny, nz = grid.shape
+        kwargs["point_bounds"] = [(0.0, nx - 1.0), (0.0, ny - 1.0), (0.0, nz - 1.0)]
+    return policy_reply_model(**kwargs), one_call_reply_model(**kwargs)
+
+
+class _Agent:
+    """The state of one episode (see :func:`run_episode`)."""
+
+    def __init__(self, world: SimWorld, client: VLMClient, config: AgentConfig, *,
+                 on_step: Callable[[Step], None] | None) -> None:
+        self.world = world
+        self.client = client
+        self.config = config
+        self.space = action_space(config.action_space)
+        self.grid = make_grid(self.space, world.markers.reference.T_base_marker)
+        self.knowledge = Knowledge()
+        self._arrived_by: Action | None = None
+        self.last_refusal: str | None = None
+        self.on_step = on_step
+        self.observer = EnhancedObserver(world.markers, self.grid) if self.grid is not None else None
+        query = world.scene.query
+        self.query = query
+        if self.grid is not None:
+            self.policy_model, self.one_call_model = reply_models(self.space, self.grid)
+            self.space_text = describe_action_space(self.space, self.grid)
+
+    # -- VLM calls ------------------------------------------------------------------------------
+
+    def _call(self, step: Step, request: Request) -> CallRecord:
+        record = self.client.complete(request)
+        step.calls.append(record)
+        return record
+
+    def _analyze(self, step: Step) -> AnalyzerReply | None:
+        request = Request("analyzer", {"query": self.query}, [(step.observation.rgb, "Current camera view")],
+                          reply_model=AnalyzerReply)
+        record = self._call(step, request)
+        return record.reply_as(AnalyzerReply)
+
+    def _decide(self, step: Step, home: Observation, feedback: str, *, one_call: bool):
+        images = [(step.overlay, "Current view with the grid")]
+        if self.space.home_image and step.index > 0:
+            images.append((home.rgb, "The home view o_0, for reference"))
+        variables = {"query": self.query, "action_space": self.space_text, "knowledge": self.knowledge.render(),
+                     "feedback": feedback}
+        model = self.one_call_model if one_call else self.policy_model
+        record = self._call(step, Request("one_call" if one_call else "policy", variables, images,
+                                          reply_model=model))
+        return record, record.reply_as(model)
+
+    # -- actions --------------------------------------------------------------------------------
+
+    def _to_action(self, reply) -> Action:
+        return action_from_reply(
+            self.space, self.grid,
+            vertex=getattr(reply, "vertex", None),
+            point=getattr(reply, "point", None),
+            rot_x_deg=getattr(reply, "rot_x_deg", 0),
+            rot_y_deg=getattr(reply, "rot_y_deg", 0),
+        )
+
+    def _nearest_reachable(self, wanted: Action) -> Action | None:
+        here = np.asarray(wanted.position_base)
+        pool = sorted(candidate_actions(self.space, self.grid),
+                      key=lambda a: float(np.linalg.norm(np.asarray(a.position_base) - here)))
+        for action in pool[:25]:
+            if self.knowledge.revisits(action) is None and self.world.plan_camera(action.camera_pose()).ok:
+                return action
+        return None
+
+    def _move(self, step: Step, action: Action) -> bool:
+        motion = self.world.move_camera(action.camera_pose())
+        step.attempts.append(f"{action.describe()}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
+        if motion.ok:
+            self._arrived_by = action
+            step.action = action
+            step.motion = {"ok": True, "reason": None, "length": motion.length, "duration": motion.duration}
+            step.camera_path = motion.camera_path
+            step.outcome = "moved"
+            return True
+        self.last_refusal = motion.reason
+        return False
+
+    def _act(self, step: Step, home: Observation, first_reply=None) -> None:
+        """Ask for an action (unless ``first_reply`` is one) until one is executed or the re-asks run out."""
+        feedback = ""
+        reply = first_reply
+        for attempt in range(1 + self.config.max_reasks):
+            if reply is None:
+                record, parsed = self._decide(step, home, feedback, one_call=False)
+                if parsed is None:
+                    step.outcome = f"no_action: policy call {record.outcome}"
+                    step.attempts.append(f"policy call failed: {record.outcome} ({record.error})")
+                    return
+                reply = parsed
+            try:
+                action = self._to_action(reply)
+            except ActionError as error:
+                step.attempts.append(f"invalid: {error}")
+                feedback = f"Your last answer was not a valid action: {error}. Choose again."
+                reply = None
+                continue
+            earlier = self.knowledge.revisits(action)
+            if earlier is not None and attempt < self.config.max_reasks and not feedback.startswith("You were"):
+                step.attempts.append(f"{action.describe()}: revisit of step {earlier.step}, asked again")
+                feedback = (f"You were already at {action.describe()} at step {earlier.step} and could not answer "
+                            "from there. Choose somewhere else, or the same again if you are sure.")
+                reply = None
+                continue
+            if self._move(step, action):
+                return
+            if self.config.on_refused == "nearest":
+                alternative = self._nearest_reachable(action)
+                if alternative is not None and self._move(step, alternative):
+                    step.attempts[-1] += f" (nearest reachable to {action.describe()})"
+                    return
+            feedback = (f"The robot cannot go to {action.describe()}: {self.last_refusal}. "
+                        "Choose another position.")
+            self.knowledge.note(f"{action.describe()} is not reachable ({self.last_refusal})")
+            reply = None
+        step.outcome = "no_action: re-asks exhausted"
+
+    # -- the loop -------------------------------------------------------------------------------
+
+    def run(self) -> Episode:
+        if self.observer is not None:
+            self.observer.reset()
+        home = self.world.observe()
+        obs = home
+        steps: list[Step] = []
+        trajectory = [self.world.T_base_cam[:3, 3]]
+        best_answer, best_confidence = "", 0.0
+        final_answer, final_confidence = "", 0.0
+        termination = "max_iterations"
+        one_call = self.config.mode == "one-call" and self.space.moves
+        for t in range(self.config.max_iterations):
+            step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
+            steps.append(step)
+            last = t == self.config.max_iterations - 1
+            if one_call and not last:
+                self._enhance(step)
+                record, reply = self._decide(step, home, "", one_call=True)
+                verdict = reply
+            else:
+                verdict = self._analyze(step)
+                reply = None
+            if verdict is not None:
+                step.analysis = AnalyzerReply(answerable=verdict.answerable, answer=verdict.answer,
+                                              confidence=verdict.confidence, reasoning=verdict.reasoning)
+            self._remember(step, obs)
+            if verdict is not None and verdict.answerable and verdict.answer and verdict.confidence >= best_confidence:
+                best_answer, best_confidence = verdict.answer, verdict.confidence
+            if verdict is not None and verdict.answerable and verdict.confidence >= self.config.confidence_threshold:
+                step.outcome = termination = "answered"
+                final_answer, final_confidence = verdict.answer, verdict.confidence
+                break
+            if not self.space.moves:
+                step.outcome = "no_active_perception"
+                termination = "no_active_perception"
+                break
+            if last:
+                step.outcome = "max_iterations"
+                break
+            if step.overlay is None:  # drawn only now that the policy will see it
+                self._enhance(step)
+            self._act(step, home, first_reply=getattr(reply, "action", None) if one_call else None)
+            if len(step.camera_path):
+                trajectory.extend(step.camera_path[1:])
+            if self.on_step is not None:
+                self.on_step(step)
+            obs = self.world.observe()
+        if self.on_step is not None and steps[-1].outcome in ("answered", "no_active_perception", "max_iterations"):
+            self.on_step(steps[-1])
+        return conclude(self.world, query=self.query, config=self.config, steps=steps, trajectory=trajectory,
+                        termination=termination, answer=final_answer, confidence=final_confidence,
+                        best_guess=best_answer)
+
+    def _enhance(self, step: Step) -> None:
+        """The Enhanced Observation of the step's view: the grid drawn over it."""
+        obs = step.observation
+        eo = self.observer.observe(
+            obs.rgb, obs.intrinsics, obs.T_base_cam, labels=self.space.labels,
+            camera_position_base=obs.T_base_cam[:3, 3], visited_vertex_ids=self._visited_vertex_ids(),
+        )
+        step.overlay, step.overlay_source = eo.image, eo.source
+
+    def _visited_vertex_ids(self) -> tuple[int, ...]:
+        if self.grid is None:
+            return ()
+        ids = []
+        for visit in self.knowledge.visits[1:]:
+            vertex = self.grid.nearest_vertex(np.asarray(visit.position_base))
+            if np.linalg.norm(vertex.position_base - np.asarray(visit.position_base)) < 0.02:
+                ids.append(vertex.id)
+        return tuple(ids)
+
+    def _remember(self, step: Step, obs: Observation) -> None:
+        arrived_by = self._arrived_by  # the last executed action brought the camera here
+        analysis = step.analysis
+        self.knowledge.add(Visit(
+            step=step.index,
+            where=arrived_by.describe() if arrived_by else "home",
+            position_base=tuple(float(c) for c in obs.T_base_cam[:3, 3]),
+            rot_x_deg=arrived_by.rot_x_deg if arrived_by else 0,
+            rot_y_deg=arrived_by.rot_y_deg if arrived_by else 0,
+            answerable=analysis.answerable if analysis else None,
+            answer=analysis.answer if analysis else "",
+            confidence=analysis.confidence if analysis else 0.0,
+            reasoning=analysis.reasoning if analysis else "",
+        ))
+
+
+def run_episode(world: SimWorld, client: VLMClient, config: AgentConfig = AgentConfig(), *,
+                on_step: Callable[[Step], None] | None = None) -> Episode:
+    """Run one AP-VLM episode in ``world`` with ``client`` answering; the world starts at home."""
+    return _Agent(world, client, config, on_step=on_step).run()

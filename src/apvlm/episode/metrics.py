@@ -1,0 +1,88 @@
+"""The paper's episode metrics, adapted from R2R-VLN (Anderson et al. 2018) as the paper does.
+
+Per episode (aggregates over episodes are the sweep's business):
+
+- **TLP** (total length, position): the length [m] of the camera's whole executed path, the sum
+  of the Euclidean lengths of its densely sampled segments; 0 for an episode that never moved.
+- **PE** (position error): the Euclidean distance [m] between the camera's final position and
+  the scene's goal view.
+- **OE** (orientation error): the angle [deg] of the rotation between the camera's final
+  orientation and the goal view's, computed on rotation matrices so that q and -q agree.
+- **oracle hit** (for OSR): whether any camera position along the path (home included) came
+  within ``margin`` (paper: 0.1 m) of the goal position.
+
+:func:`episode_metrics` gathers them, with the episode's counts (iterations, moves, VLM calls,
+tokens, cost, motion time), for AP-VLM and the baselines alike.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from apvlm.core.geometry import path_length, rotation_angle
+
+__all__ = [
+    "OSR_MARGIN_M",
+    "total_length",
+    "position_error",
+    "orientation_error_deg",
+    "oracle_hit",
+    "episode_metrics",
+]
+
+OSR_MARGIN_M = 0.1
+
+
+def total_length(camera_path: np.ndarray) -> float:
+    """TLP [m] of a camera path (N, 3) [m]; 0 for fewer than two points."""
+    return path_length(camera_path)
+
+
+def position_error(T_base_final: np.ndarray, T_base_goal: np.ndarray) -> float:
+    """PE [m] between two camera poses (4, 4)."""
+    return float(np.linalg.norm(np.asarray(T_base_final)[:3, 3] - np.asarray(T_base_goal)[:3, 3]))
+
+
+def orientation_error_deg(T_base_final: np.ndarray, T_base_goal: np.ndarray) -> float:
+    """OE [deg] between two camera poses (4, 4)."""
+    return float(np.rad2deg(rotation_angle(np.asarray(T_base_final)[:3, :3], np.asarray(T_base_goal)[:3, :3])))
+
+
+def oracle_hit(camera_path: np.ndarray, T_base_goal: np.ndarray, *, margin: float = OSR_MARGIN_M) -> bool:
+    """Whether the path (N, 3) [m] passes within ``margin`` [m] of the goal position."""
+    points = np.asarray(camera_path, dtype=float).reshape(-1, 3)
+    if len(points) == 0:
+        return False
+    return bool(np.min(np.linalg.norm(points - np.asarray(T_base_goal)[:3, 3], axis=1)) <= margin)
+
+
+def episode_metrics(world: Any, trajectory: np.ndarray, steps: list[Any]) -> dict[str, Any]:
+    """The metrics dict of an episode, with the same keys and meaning as AP-VLM's.
+
+    Args:
+        world: The world after the episode (its camera pose is the final one, and its goal view).
+        trajectory: (N, 3) camera positions along the executed path [m], home first.
+        steps: The episode's steps (:class:`apvlm.episode.loop.Step`; their calls and motions are counted).
+    """
+    from apvlm.vlm.usage import UsageMeter
+
+    T_final = world.T_base_cam
+    T_goal = world.T_base_goal
+    usage = UsageMeter.from_records(c for s in steps for c in s.calls)  # cache hits and replays bill nothing
+    return {
+        "tlp": total_length(trajectory),
+        "pe": position_error(T_final, T_goal),
+        "oe_deg": orientation_error_deg(T_final, T_goal),
+        "oracle_hit": oracle_hit(trajectory, T_goal),
+        "iterations": len(steps),
+        "moves": sum(1 for s in steps if s.action is not None),
+        "vlm_calls": usage.calls,
+        "tokens_in": usage.tokens_in,
+        "tokens_out": usage.tokens_out,
+        "cost_usd": usage.cost_usd,
+        "unpriced_calls": usage.unpriced_calls,
+        "cache_hits": usage.cache_hits,
+        "duration_s": float(sum(s.motion["duration"] for s in steps if s.motion)),
+    }

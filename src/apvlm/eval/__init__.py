@@ -1,1 +1,0 @@
-"""Evaluation: the paper's metrics, its experiment protocols, sweeps and reports."""

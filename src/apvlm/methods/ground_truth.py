@@ -1,0 +1,257 @@
+"""Ground-truth policies for the simulator: the oracle (an upper bound) and random (a lower bound).
+
+Neither is a VLM and neither is ever named like one: they read the simulator's state.
+
+- The **oracle analyzer** answers exactly when the target is identifiable from the current view
+  (its visible pixels pass the world's threshold), and then answers correctly.
+- The **oracle policy** scores every candidate action of the space (:func:`candidate_actions`)
+  by the target's visible pixels in a cheap low-resolution segmentation render from the
+  candidate's camera pose, saturated at the identifiability threshold (any view that suffices is
+  as good as any other), and takes the best reachable one, ties broken by the camera's straight
+  distance from where it is, then by fewer rotations. Places already visited are skipped.
+- The **random policy** takes a uniformly random candidate that is reachable and not yet visited.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from apvlm.episode.actions import Action, ActionSpace, candidate_actions
+from apvlm.perception.camera import project_points
+from apvlm.perception.grid import Grid
+from apvlm.episode.knowledge import Knowledge, Visit
+from apvlm.world.sim.render import SceneRenderer
+from apvlm.world.sim.world import SimWorld
+
+__all__ = [
+    "OracleAnalyzer",
+    "OraclePolicy",
+    "RandomPolicy",
+    "Choice",
+    "GroundTruthBackend",
+    "GroundTruthTransport",
+]
+
+_LOOKAHEAD_SCALE = 4  # look-ahead renders at 1/4 of the camera's width and height
+_MAX_PLAN_CHECKS = 25
+
+
+@dataclass(frozen=True)
+class Choice:
+    """An action chosen from ground truth, with why."""
+
+    action: Action | None
+    reasoning: str
+    expected_pixels: int | None = None
+
+
+class OracleAnalyzer:
+    """Answers from ground truth: identifiable or not, and then the scene's first accepted answer."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+
+    def analyze(self) -> tuple[bool, str, float, str]:
+        """(answerable, answer, confidence, reasoning) for the current wrist-camera view."""
+        pixels = self.world.target_pixels()
+        need = self.world.answerable_pixels
+        if pixels >= need:
+            return True, self.world.scene.answers[0], 1.0, f"target covers {pixels} px (>= {need})"
+        return False, "", 0.0, f"target covers {pixels} px (< {need})"
+
+
+class _Lookahead:
+    """Low-resolution segmentation renders from candidate poses."""
+
+    def __init__(self, world: SimWorld) -> None:
+        self.world = world
+        width = max(16, world.intrinsics.width // _LOOKAHEAD_SCALE)
+        height = max(16, world.intrinsics.height // _LOOKAHEAD_SCALE)
+        self.renderer = SceneRenderer(world.model, width=width, height=height)
+        self.scale = (world.intrinsics.width * world.intrinsics.height) / (width * height)
+        self.target_body = world.built.object_bodies[world.scene.target.name]
+        target = world.placement.by_name(world.scene.target.name)
+        self.target_centre = (target.T_base_obj @ np.array([0.0, 0.0, target.shape.half_height, 1.0]))[:3]
+
+    def pixels(self, T_base_cam: np.ndarray) -> int:
+        """Estimated full-resolution target pixels from ``T_base_cam``."""
+        _, _, in_image = project_points(self.target_centre[None], T_base_cam, self.world.intrinsics)
+        if not in_image[0]:  # skip the render: the target is out of view
+            return 0
+        bodies = self.renderer.body_ids(self.world.data, T_base_cam)
+        return int(round(np.count_nonzero(bodies == self.target_body) * self.scale))
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
+def _unvisited(candidates: list[Action], knowledge: Knowledge) -> list[Action]:
+    return [a for a in candidates if knowledge.revisits(a) is None]
+
+
+class OraclePolicy:
+    """The best next view by ground-truth visibility (see the module docs)."""
+
+    def __init__(self, world: SimWorld, space: ActionSpace, grid: Grid) -> None:
+        self.world = world
+        self.space = space
+        self.candidates = candidate_actions(space, grid)
+        self._lookahead = _Lookahead(world)
+
+    def close(self) -> None:
+        self._lookahead.close()
+
+    def choose(self, knowledge: Knowledge) -> Choice:
+        need = self.world.answerable_pixels
+        here = self.world.T_base_cam[:3, 3]
+        scored = []
+        for action in _unvisited(self.candidates, knowledge):
+            pixels = self._lookahead.pixels(action.camera_pose())
+            distance = float(np.linalg.norm(np.asarray(action.position_base) - here))
+            turns = (action.rot_x_deg != 0) + (action.rot_y_deg != 0)
+            scored.append((-min(pixels, need), round(distance, 6), turns, pixels, action))
+        scored.sort(key=lambda s: s[:3])  # the view that suffices, nearest, with the fewest rotations
+        for *_, pixels, action in scored[:_MAX_PLAN_CHECKS]:
+            if self.world.plan_camera(action.camera_pose()).ok:
+                verdict = "identifiable" if pixels >= need else "the best view available"
+                return Choice(action, f"oracle: {action.describe()} shows the target over ~{pixels} px ({verdict})",
+                              pixels)
+        return Choice(None, "oracle: no reachable unvisited candidate")
+
+
+class RandomPolicy:
+    """A uniformly random reachable, unvisited candidate."""
+
+    def __init__(self, world: SimWorld, space: ActionSpace, grid: Grid, rng: np.random.Generator) -> None:
+        self.world = world
+        self.candidates = candidate_actions(space, grid)
+        self.rng = rng
+
+    def close(self) -> None:
+        pass
+
+    def choose(self, knowledge: Knowledge) -> Choice:
+        pool = _unvisited(self.candidates, knowledge)
+        order = self.rng.permutation(len(pool))
+        for k in order[:_MAX_PLAN_CHECKS]:
+            action = pool[int(k)]
+            if self.world.plan_camera(action.camera_pose()).ok:
+                return Choice(action, f"random: {action.describe()}")
+        return Choice(None, "random: no reachable unvisited candidate found")
+
+
+class GroundTruthBackend:
+    """What every backend answered from the simulator shares (the ``oracle`` and ``random`` specs).
+
+    Subclasses implement ``send``. There is no key, nothing to retry and nothing to pay: the
+    client built by :meth:`client` prices the backend's calls at zero.
+    """
+
+    secrets: tuple[str, ...] = ()
+    retries = False
+
+    def __init__(self, kind: str, world: SimWorld) -> None:
+        if kind not in ("oracle", "random"):
+            raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
+        self.backend = kind
+        self.model = "ground-truth" if kind == "oracle" else "uniform"
+        self.world = world
+
+    def client(self):
+        """A :class:`~apvlm.vlm.VLMClient` for this backend, at zero cost."""
+        from apvlm.vlm import VLMClient
+        from apvlm.vlm.usage import Price, PriceTable
+
+        return VLMClient(self, prices=PriceTable({self.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API"))
+
+    def close(self) -> None:
+        return None
+
+    def preflight(self, *, timeout_s: float) -> None:
+        return None
+
+    def classify(self, exc: Exception):
+        from apvlm.vlm.call_record import Outcome
+        from apvlm.vlm.retry import Failure
+
+        return Failure(outcome=Outcome.INTERNAL_ERROR, message=f"{type(exc).__name__}: {exc}", retryable=False)
+
+
+class GroundTruthTransport(GroundTruthBackend):
+    """A VLM backend answered from the simulator's state: the ``oracle`` and ``random`` specs.
+
+    It speaks the same reply schemas as a real model, so its calls go through the same client,
+    records, replay and validation. The analyzer verdict is always the oracle's; the policy is
+    the oracle's or, for ``random``, a random candidate. The images and prompt text it is sent
+    are ignored (they are still hashed and recorded like any other call).
+    """
+
+    def __init__(self, kind: str, world: SimWorld, space: ActionSpace, grid: Grid | None, *,
+                 rng: np.random.Generator | None = None) -> None:
+        super().__init__(kind, world)
+        self.space = space
+        self.analyzer = OracleAnalyzer(world)
+        self._seen = Knowledge()
+        self._grid = grid
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._policy: OraclePolicy | RandomPolicy | None = None
+
+    @property
+    def policy(self) -> OraclePolicy | RandomPolicy | None:
+        """Built on first use: an analyzer-only run (NBV) never pays for the look-ahead renderer."""
+        if self._policy is None and self._grid is not None and self.space.moves:
+            self._policy = (OraclePolicy(self.world, self.space, self._grid) if self.backend == "oracle"
+                            else RandomPolicy(self.world, self.space, self._grid, self._rng))
+        return self._policy
+
+    def close(self) -> None:
+        if self._policy is not None:
+            self._policy.close()
+
+    def _action(self) -> dict | None:
+        here = self.world.T_base_cam
+        self._seen.add(Visit(len(self._seen.visits), "here", tuple(float(c) for c in here[:3, 3]),
+                             *_rotations_of(here)))
+        choice = self.policy.choose(self._seen) if self.policy is not None else Choice(None, "no action space")
+        if choice.action is None:
+            return None
+        a = choice.action
+        out: dict = {"reasoning": choice.reasoning}
+        if self.space.target == "vertex":
+            out["vertex"] = a.vertex
+        else:
+            out["point"] = list(a.grid_coords)
+        if "x" in self.space.rotations:
+            out["rot_x_deg"] = a.rot_x_deg
+        if "y" in self.space.rotations:
+            out["rot_y_deg"] = a.rot_y_deg
+        return out
+
+    def send(self, conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float):
+        import json
+
+        from apvlm.vlm.conversation import RawReply
+
+        properties = schema.get("properties", {})
+        reply: dict = {}
+        if "answerable" in properties:
+            answerable, answer, confidence, reasoning = self.analyzer.analyze()
+            reply.update(answerable=answerable, answer=answer, confidence=confidence, reasoning=reasoning)
+            if "action" in properties:
+                reply["action"] = None if answerable else self._action()
+        else:
+            action = self._action()
+            if action is None:
+                return RawReply(text=None, refusal="no reachable unvisited candidate")
+            reply.update(action)
+        return RawReply(text=json.dumps(reply), tokens_in=0, tokens_out=0)
+
+
+def _rotations_of(T_base_cam: np.ndarray) -> tuple[int, int]:
+    """The (rot_x_deg, rot_y_deg) of a look-down-and-rotate orientation, rounded to degrees."""
+    z = T_base_cam[:3, 2]  # optical axis: (-sin ry cos rx, sin rx, -cos ry cos rx)
+    rx = np.degrees(np.arcsin(np.clip(z[1], -1.0, 1.0)))
+    ry = np.degrees(np.arctan2(-z[0], -z[2]))
+    return int(round(rx)), int(round(ry))

@@ -1,0 +1,1 @@
+"""What a run leaves behind: typed episode and results records, written and read in one place."""

@@ -1,0 +1,288 @@
+"""Videos of an episode: the camera's view along its whole path, with the overlays at decisions.
+
+Two parts:
+
+- :class:`EpisodeVideo` writes frames to an MP4 (H.264 through the ``ffmpeg`` binary that
+  ``imageio-ffmpeg`` ships) or, where no encoder is present, to a GIF. Any source of frames can
+  feed it, e.g. a real camera during a run.
+- :func:`render_episode_video` makes the video of a simulated episode after the fact, from its
+  folder alone: the world is rebuilt from the record (scene, robot, seed give the same objects),
+  the camera pose is interpolated along the recorded path, and each frame is rendered. Recorded
+  images (the view and the overlay the policy saw) are shown as stills at each decision point.
+
+Along a motion the position follows the recorded camera path (by arc length) and the
+orientation is slerped between the two step poses; the arm is posed by IK for each frame (seeded
+with the previous frame's solution) so that what the wrist camera would see of the robot is
+drawn. Frames are sampled at the video's rate over the motion's recorded duration, so one second
+of video is one second of robot motion.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from apvlm.core.errors import ApvlmError
+
+__all__ = ["VideoError", "EpisodeVideo", "VideoResult", "render_episode_video", "encoder_available",
+           "motion_frame_count", "caption", "VIDEO_NAME"]
+
+VIDEO_NAME = "episode.mp4"
+
+
+class VideoError(ApvlmError):
+    """A video cannot be written (no imageio, unreadable episode, frames of different sizes)."""
+
+
+def _imageio():
+    try:
+        import imageio.v2 as iio
+    except ImportError:
+        raise VideoError("videos need imageio: pip install 'apvlm[video]' (imageio and imageio-ffmpeg)") from None
+    return iio
+
+
+def encoder_available() -> bool:
+    """Whether an MP4 encoder (the ``ffmpeg`` binary of imageio-ffmpeg) is present."""
+    try:
+        import imageio_ffmpeg
+
+        return Path(imageio_ffmpeg.get_ffmpeg_exe()).is_file()
+    except Exception:  # noqa: BLE001 - any failure to find ffmpeg means: write a GIF
+        return False
+
+
+class EpisodeVideo:
+    """A video file being written, frame by frame.
+
+    Args:
+        path: Target file; ``.mp4`` (falls back to ``.gif`` beside it when no encoder is present)
+            or ``.gif``.
+        fps: Frame rate [frames/s].
+        force_gif: Write a GIF even when an MP4 encoder exists.
+
+    Attributes:
+        path: The file actually written (its suffix says which format).
+        frames: Frames written so far.
+    """
+
+    def __init__(self, path: str | Path, *, fps: float = 15.0, force_gif: bool = False) -> None:
+        if fps <= 0:
+            raise VideoError(f"fps must be positive, got {fps}")
+        iio = _imageio()
+        path = Path(path)
+        gif = force_gif or path.suffix.lower() == ".gif" or not encoder_available()
+        self.path = path.with_suffix(".gif") if gif else path.with_suffix(".mp4")
+        self.fps = float(fps)
+        self.frames = 0
+        self._size: tuple[int, int] | None = None
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if gif:
+            # GIF frame durations are in milliseconds for the pillow plugin.
+            self._writer = iio.get_writer(self.path, mode="I", duration=1000.0 / self.fps, loop=0)
+        else:
+            # macro_block_size=1 keeps 640 x 480 and other sizes as they are; yuv420p plays everywhere.
+            self._writer = iio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7, macro_block_size=1,
+                                          pixelformat="yuv420p", ffmpeg_log_level="error")
+
+    def add(self, rgb: np.ndarray) -> None:
+        """Append one frame: (H, W, 3) uint8 RGB, the same size as the first frame."""
+        rgb = np.ascontiguousarray(rgb[..., :3], dtype=np.uint8)
+        size = rgb.shape[:2]
+        if self._size is None:
+            self._size = size
+        elif size != self._size:
+            raise VideoError(f"frame {self.frames} is {size[1]} x {size[0]} px, the video is "
+                             f"{self._size[1]} x {self._size[0]} px")
+        self._writer.append_data(rgb)
+        self.frames += 1
+
+    def hold(self, rgb: np.ndarray, seconds: float) -> int:
+        """Show ``rgb`` for ``seconds`` [s] (at least one frame); returns the frames added."""
+        n = max(1, int(round(seconds * self.fps)))
+        for _ in range(n):
+            self.add(rgb)
+        return n
+
+    def close(self) -> Path:
+        """Finish the file; returns its path."""
+        self._writer.close()
+        return self.path
+
+    def __enter__(self) -> "EpisodeVideo":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+@dataclass(frozen=True)
+class VideoResult:
+    """What :func:`render_episode_video` wrote.
+
+    Attributes:
+        path: The video file (``.mp4``, or ``.gif`` without an encoder).
+        frames: Total frames.
+        rendered_frames: Frames rendered along the motions (the rest are held stills).
+        fps: Frame rate [frames/s].
+    """
+
+    path: Path
+    frames: int
+    rendered_frames: int
+    fps: float
+
+
+def motion_frame_count(duration_s: float, fps: float) -> int:
+    """Frames rendered for one motion of ``duration_s`` [s] at ``fps``: one per 1/fps s, at least one."""
+    return max(1, int(round(duration_s * fps)))
+
+
+def caption(rgb: np.ndarray, text: str) -> np.ndarray:
+    """``rgb`` with ``text`` on a dark band at the bottom (a newcomer should not need the page to follow)."""
+    out = rgb.copy()
+    h, w = out.shape[:2]
+    band = max(22, h // 16)
+    out[h - band:] = (out[h - band:].astype(np.float32) * 0.35).astype(np.uint8)
+    scale = band / 40.0
+    while scale > 0.3 and cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] > w - 16:
+        scale -= 0.03
+    cv2.putText(out, text, (8, h - int(band * 0.3)), cv2.FONT_HERSHEY_SIMPLEX, scale, (255, 255, 255), 1, cv2.LINE_AA)
+    return out
+
+
+def _pose(p: dict[str, Any] | None) -> np.ndarray | None:
+    from apvlm.core.geometry import make_transform, quat_to_matrix
+
+    if not p:
+        return None
+    return make_transform(quat_to_matrix(p["quat_wxyz"]), p["position"])
+
+
+def _read_rgb(path: Path) -> np.ndarray | None:
+    bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    return None if bgr is None else cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def _segments(trajectory: np.ndarray, lengths: list[float]) -> list[Callable[[np.ndarray], np.ndarray]]:
+    """Split the recorded path (N, 3) [m] into one piece per motion, by the motions' lengths [m].
+
+    Each piece maps fractions in [0, 1] of its motion to (F, 3) positions [m] along the path
+    (the camera's speed along the path is taken as constant within a motion).
+    """
+    if len(trajectory) < 2:
+        trajectory = np.vstack([trajectory, trajectory]) if len(trajectory) else np.zeros((2, 3))
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(trajectory, axis=0), axis=1))])
+    pieces, start = [], 0.0
+    for length in lengths:
+        end = start + length
+        pieces.append(np.array([start, min(end, arc[-1])]))
+        start = end
+    return [_resample(trajectory, arc, a, b) for a, b in pieces]
+
+
+def _resample(trajectory: np.ndarray, arc: np.ndarray, a: float, b: float) -> Callable[[np.ndarray], np.ndarray]:
+    def at(fractions: np.ndarray) -> np.ndarray:
+        s = a + (b - a) * np.asarray(fractions, dtype=float)
+        return np.column_stack([np.interp(s, arc, trajectory[:, k]) for k in range(3)])
+    return at
+
+
+def _slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
+    import mink
+
+    q0 = mink.SO3.from_matrix(R0)
+    delta = (q0.inverse() @ mink.SO3.from_matrix(R1)).log()
+    return (q0 @ mink.SO3.exp(s * delta)).as_matrix()
+
+
+def _step_text(step: dict[str, Any]) -> str:
+    a = step.get("analysis") or {}
+    if a.get("answerable"):
+        return f"answerable: '{a.get('answer')}' ({float(a.get('confidence', 0)):.2f})"
+    return "not answerable" if a else "no verdict"
+
+
+def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str | Path | None = None,
+                         view_s: float = 0.8, overlay_s: float = 1.5, end_s: float = 2.0,
+                         captions: bool = True, force_gif: bool = False) -> VideoResult:
+    """Write the video of a simulated episode from its folder (``episode.json`` and step images).
+
+    Per step: the recorded view for ``view_s``, the overlay the policy saw for ``overlay_s``
+    (when the policy was asked), then the motion to the next step rendered at ``fps`` over its
+    recorded duration; the last view is held for ``end_s``.
+
+    Args:
+        episode_dir: A folder written by ``apvlm run --out``.
+        fps: Frame rate [frames/s].
+        out: Video path; ``episode_dir/episode.mp4`` by default.
+        view_s: How long each recorded view is shown [s].
+        overlay_s: How long each overlay is shown [s].
+        end_s: How long the last view is shown [s].
+        captions: Write what happens on each frame.
+        force_gif: Write a GIF even when an MP4 encoder exists.
+
+    Raises:
+        VideoError: The folder has no readable episode record, or imageio is missing.
+    """
+    import mujoco
+
+    from apvlm.core.geometry import make_transform
+    from apvlm.core.scene import load_scene
+    from apvlm.world.sim.world import SimWorld
+
+    folder = Path(episode_dir)
+    try:
+        record = json.loads((folder / "episode.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise VideoError(f"cannot read {folder / 'episode.json'}: {exc}") from None
+    steps = record.get("steps") or []
+    if not steps:
+        raise VideoError(f"{folder / 'episode.json'} has no steps")
+    poses = [_pose(s.get("camera")) for s in steps]
+    moved = [(k, s["motion"]) for k, s in enumerate(steps) if (s.get("motion") or {}).get("ok")]
+    paths = dict(zip([k for k, _ in moved],
+                     _segments(np.asarray(record.get("trajectory") or [], dtype=float).reshape(-1, 3),
+                               [float(m.get("length", 0.0)) for _, m in moved])))
+    label = f"{record.get('scene')} | {record.get('action_space')} | {record.get('vlm')}"
+    video = EpisodeVideo(out if out is not None else folder / VIDEO_NAME, fps=fps, force_gif=force_gif)
+    rendered = 0
+    with SimWorld(load_scene(record["scene"]), record.get("robot", "panda"), seed=record.get("seed")) as world:
+        size = (world.intrinsics.height, world.intrinsics.width)
+        q = world.q
+        try:
+            for k, step in enumerate(steps):
+                view = _read_rgb(folder / step["view"]) if step.get("view") else None
+                if view is None or view.shape[:2] != size:
+                    view = world.render_view(poses[k]).rgb
+                text = f"step {k}: camera view - {_step_text(step)}"
+                video.hold(caption(view, f"{label} | {text}") if captions else view, end_s if k == len(steps) - 1 else view_s)
+                policy_asked = any(c.get("prompt_name") in ("policy", "one_call") for c in step.get("calls") or [])
+                overlay = _read_rgb(folder / step["overlay"]) if step.get("overlay") and policy_asked else None
+                if overlay is not None and overlay.shape[:2] == size:
+                    chosen = (step.get("action") or {}).get("description") or "no action"
+                    video.hold(caption(overlay, f"step {k}: grid shown to the policy -> {chosen}") if captions
+                               else overlay, overlay_s)
+                if k in paths and k + 1 < len(steps) and poses[k + 1] is not None:
+                    n = motion_frame_count(float(steps[k]["motion"].get("duration", 0.0)), fps)
+                    fractions = (np.arange(n) + 1) / n
+                    positions = paths[k](fractions)
+                    for s, p in zip(fractions, positions):
+                        T = make_transform(_slerp(poses[k][:3, :3], poses[k + 1][:3, :3], float(s)), p)
+                        q = world.planner.solve(T, q_start=q, rng=np.random.default_rng(0)).q
+                        world.data.qpos[:] = q  # pose the arm, so its own parts show where they would
+                        mujoco.mj_forward(world.model, world.data)
+                        frame = world.render_view(T).rgb
+                        video.add(caption(frame, f"step {k} -> {k + 1}: moving to {steps[k]['action']['description']}")
+                                  if captions
+                                  else frame)
+                        rendered += 1
+        finally:
+            path = video.close()
+    return VideoResult(path, video.frames, rendered, float(fps))

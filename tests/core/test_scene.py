@@ -1,0 +1,129 @@
+import mujoco
+import numpy as np
+import pytest
+
+from apvlm.core.errors import SceneError
+from apvlm.core.scene import load_scene, packaged_scenes
+from apvlm.world.sim.objects import support_min_z
+from apvlm.world.sim.placement import place_scene
+
+PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined"]
+
+GOOD = """
+name = "t"
+query = "What is inside the mug?"
+answers = ["ball"]
+[[objects]]
+name = "mug"
+kind = "mug"
+pos = [0.0, 0.5, 0.0]
+[[objects]]
+name = "ball"
+kind = "ball"
+inside = "mug"
+target = true
+"""
+
+
+def test_packaged_scenes_are_the_papers():
+    assert set(PAPER_SCENES) <= set(packaged_scenes())
+    for name in PAPER_SCENES:
+        scene = load_scene(name)
+        assert scene.target.inside is not None, "every paper scene hides its target in a container"
+
+
+@pytest.mark.parametrize(
+    "edit, field",
+    [
+        (('kind = "mug"', 'kind = "teapot"'), "objects[0].kind"),
+        (('inside = "mug"', 'inside = "jug"'), "objects[1].inside"),
+        (('pos = [0.0, 0.5, 0.0]', 'pos = [0.0, 0.5]'), "objects[0].pos"),
+        (('kind = "ball"', 'kind = "ball"\nsize = { edge = 0.1 }'), "size: unknown key"),
+        (('kind = "ball"', 'kind = "ball"\nsize = { radius = -0.1 }'), "must be positive"),
+        (('target = true', 'target = false'), "exactly one object must have target"),
+        (('answers = ["ball"]', 'answers = []'), "answers"),
+        (('name = "t"', 'name = "t"\ncolour = 3'), "colour"),
+        (('query = "What is inside the mug?"', 'query = "What'), "invalid TOML"),
+    ],
+)
+def test_bad_scene_files_name_the_field(tmp_path, edit, field):
+    path = tmp_path / "bad.toml"
+    path.write_text(GOOD.replace(*edit))
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    message = str(info.value)
+    assert field in message and "\n" not in message
+    assert str(path) in message
+
+
+def test_unknown_scene_name_lists_the_packaged_ones():
+    with pytest.raises(SceneError, match="mug_inclined"):
+        load_scene("no_such_scene")
+
+
+def test_good_file_loads_by_path(tmp_path):
+    path = tmp_path / "good.toml"
+    path.write_text(GOOD)
+    assert load_scene(path).target.name == "ball"
+
+
+def _min_z(placed):
+    return min(support_min_z(p, placed.T_base_obj[:3, :3], placed.T_base_obj[:3, 3]) for p in placed.shape.parts)
+
+
+@pytest.mark.parametrize("name", PAPER_SCENES)
+def test_objects_rest_on_the_table_and_contents_sit_inside(name):
+    scene = load_scene(name)
+    placement = place_scene(scene, np.random.default_rng(3))
+    for placed in placement.objects:
+        if placed.spec.inside is None:
+            assert abs(_min_z(placed)) < 1e-9, f"{placed.spec.name} floats or sinks"
+        else:
+            host = placement.by_name(placed.spec.inside)
+            # the content's centre lies inside the host's cavity, in the host's frame
+            centre = placed.T_base_obj @ np.array([0, 0, placed.shape.half_height, 1.0])
+            local = np.linalg.inv(host.T_base_obj) @ centre
+            assert np.hypot(local[0], local[1]) < host.shape.inner_radius
+            assert host.shape.cavity_floor < local[2] < host.shape.opening_height
+
+
+def test_contents_do_not_intersect_their_container(world_factory):
+    for name in ["mug_inclined", "lego_cup_inclined", "strawberry_cup"]:
+        world = world_factory(name)
+        model, data = world.model, world.data
+        target = world.built.object_bodies[world.scene.target.name]
+        host = world.built.object_bodies[world.scene.target.inside]
+        table = model.geom("table").id
+        for g in np.flatnonzero(model.geom_bodyid == target):
+            for h in [*np.flatnonzero(model.geom_bodyid == host), table]:
+                distance = mujoco.mj_geomDistance(model, data, int(g), int(h), 0.05, None)
+                assert distance > -1e-4, f"{name}: content geom {g} penetrates geom {h} by {-distance:.4f} m"
+
+
+def test_jitter_is_seeded():
+    scene = load_scene("mug_inclined")
+    nominal = place_scene(scene, None)
+    a = place_scene(scene, np.random.default_rng(7))
+    b = place_scene(scene, np.random.default_rng(7))
+    c = place_scene(scene, np.random.default_rng(8))
+    poses = lambda p: np.stack([o.T_base_obj for o in p.objects])  # noqa: E731
+    assert np.array_equal(poses(a), poses(b))
+    assert not np.allclose(poses(a), poses(c))
+    shift = np.linalg.norm(poses(a)[:, :2, 3] - poses(nominal)[:, :2, 3], axis=1)
+    assert 0 < shift.max() <= scene.jitter.pos_m + 0.1 * 2 * np.sin(np.deg2rad(scene.jitter.yaw_deg) / 2) + 1e-9
+    # the ball moves with its mug: same relative pose
+    rel = lambda p: np.linalg.inv(p.by_name("mug").T_base_obj) @ p.by_name("ball").T_base_obj  # noqa: E731
+    assert np.allclose(rel(a), rel(nominal), atol=1e-9)
+    # and the goal view with them
+    assert np.allclose(np.linalg.inv(a.by_name("mug").T_base_obj) @ a.T_base_goal,
+                       np.linalg.inv(nominal.by_name("mug").T_base_obj) @ nominal.T_base_goal, atol=1e-9)
+
+
+def test_answers_match_after_normalisation():
+    scene = load_scene("mug_inclined")
+    assert scene.accepts("A white Golf-Ball.")
+    assert scene.accepts("There is a ball inside the mug")
+    assert not scene.accepts("It is not a ball")
+    assert not scene.accepts("a strawberry")
+    assert not scene.accepts("")
+    assert not scene.accepts("football")  # whole words only

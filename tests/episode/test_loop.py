@@ -1,0 +1,104 @@
+import json
+
+import numpy as np
+import pytest
+
+from apvlm.episode.loop import AgentConfig, run_episode
+from apvlm.records.episode import without_timing
+from apvlm.app.run import RunOptions, episode_client, run_one
+from apvlm.core.scene import load_scene
+from apvlm.world.sim.world import SimWorld
+
+PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined"]
+
+
+def _episode(scene, robot="panda", space="3Dx", vlm="oracle", seed=0, **config):
+    with SimWorld(load_scene(scene), robot, seed=seed) as world:
+        cfg = AgentConfig(action_space=space, **config)
+        client = episode_client(vlm, world, cfg, seed=seed)
+        episode = run_episode(world, client, cfg)
+        client.transport.close()
+        return episode
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5e"])
+@pytest.mark.parametrize("scene", PAPER_SCENES)
+def test_oracle_with_3dx_answers_every_paper_scene(scene, robot):
+    episode = _episode(scene, robot)
+    assert episode.success, (episode.answer, episode.termination, [s.attempts for s in episode.steps])
+    assert episode.termination == "answered"
+    assert len(episode.steps) <= 10
+    assert episode.metrics["tlp"] > 0.1
+
+
+@pytest.mark.parametrize("scene", PAPER_SCENES)
+def test_nap_never_moves_and_never_answers_a_paper_scene(scene):
+    episode = _episode(scene, space="NAP")
+    assert not episode.success and episode.answer == ""
+    assert episode.termination == "no_active_perception"
+    assert len(episode.steps) == 1 and episode.steps[0].action is None
+    assert episode.metrics["tlp"] == 0.0 and episode.metrics["moves"] == 0
+    assert [c.prompt_name for c in episode.steps[0].calls] == ["analyzer"]
+
+
+def test_3dxn_never_shows_the_home_image_and_3dx_does():
+    for space, expected in (("3DxN", 1), ("3Dx", 2)):
+        episode = _episode("lego_cup_inclined", space=space, max_iterations=3, confidence_threshold=1.1)
+        policy_calls = [c for s in episode.steps for c in s.calls if c.prompt_name == "policy"]
+        assert len(policy_calls) == 2
+        # the first policy call is made from home, where o_0 is the current view itself
+        assert len(policy_calls[0].image_hashes) == 1
+        assert len(policy_calls[1].image_hashes) == expected
+        if space == "3Dx":
+            home_hash = episode.steps[0].calls[0].image_hashes[0]
+            assert policy_calls[1].image_hashes[1] == home_hash
+
+
+def test_2dna_overlay_has_no_labels_and_2da_has(monkeypatch):
+    from apvlm.perception.overlay import EnhancedObserver
+
+    drawn = {}
+    observe = EnhancedObserver.observe
+
+    def spy(self, *args, **kwargs):
+        result = observe(self, *args, **kwargs)
+        drawn.setdefault(spy.space, []).append(len(result.label_boxes))
+        return result
+
+    monkeypatch.setattr(EnhancedObserver, "observe", spy)
+    for space in ("2DNA", "2DA"):
+        spy.space = space
+        assert _episode("tin_upright", space=space).success
+    assert drawn["2DNA"] == [0]
+    assert drawn["2DA"][0] >= 8  # the 2D grid's labels that fall in the home view
+
+
+def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
+    def load(path):
+        return without_timing(json.loads(path.read_text()))
+
+    options = dict(scene="golfball_mug", robot="panda", seed=4, agent=AgentConfig(action_space="3DD"))
+    _, first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options))
+    _, second = run_one(RunOptions(vlm="oracle", out=tmp_path / "b", **options))
+    assert load(first) == load(second)
+    _, replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options))
+    a, c = load(first), load(replayed)
+    # a replay differs only in naming its backend and in marking its calls replayed (no request sent)
+    assert c.pop("vlm").startswith("replay:") and a.pop("vlm") == "oracle"
+    assert c["metrics"].pop("cache_hits") == c["metrics"]["vlm_calls"] and a["metrics"].pop("cache_hits") == 0
+    for record, replayed in ((a, False), (c, True)):
+        for step in record["steps"]:
+            for call in step["calls"]:
+                assert call.pop("replayed") is replayed
+                assert call.pop("attempts") == (0 if replayed else 1)
+    assert a == c
+    files = {p.name for p in (tmp_path / "a").iterdir()}
+    assert {"episode.json", "calls.jsonl", "step_00_view.png", "step_00_overlay.png"} <= files
+
+
+def test_random_policy_moves_within_the_space():
+    episode = _episode("tin_upright", space="3DD", vlm="random", seed=2, max_iterations=4, confidence_threshold=1.1)
+    moves = [s.action for s in episode.steps if s.action is not None]
+    assert len(moves) == 3
+    for action in moves:
+        assert action.vertex is not None and action.rot_x_deg == 0 and action.rot_y_deg == 0

@@ -1,0 +1,87 @@
+"""An episode driven by a real VLM client (the openai SDK) against a local scripted server."""
+
+import json
+
+import pytest
+from fake_servers import FAKE_KEY, FakeOpenAI, Reply, chat_reply
+
+from apvlm.episode.loop import AgentConfig, run_episode
+from apvlm.core.scene import load_scene
+from apvlm.vlm import Outcome, make_client
+from apvlm.world.sim.world import SimWorld
+
+
+def _analyzer(answerable, answer="", confidence=0.0):
+    return chat_reply(json.dumps({"reasoning": "looked", "answerable": answerable, "answer": answer,
+                                  "confidence": confidence}))
+
+
+def _policy(vertex):
+    return chat_reply(json.dumps({"reasoning": "closer", "vertex": vertex}))
+
+
+@pytest.fixture
+def server():
+    s = FakeOpenAI(models={"local-model"})
+    yield s
+    s.close()
+
+
+@pytest.fixture(scope="module")
+def world():
+    with SimWorld(load_scene("tin_upright"), "panda") as w:
+        yield w
+
+
+def _client(server, **kwargs):
+    return make_client("openai-compatible:local-model", base_url=server.base_url, env={"OPENAI_API_KEY": FAKE_KEY},
+                       sleep=lambda s: None, **kwargs)
+
+
+def test_invalid_unreachable_then_valid_replies(server, world):
+    world.go_home()
+    server.script = [
+        _analyzer(False),
+        _policy("(9; 9; 9)"),  # not a vertex: the client asks once more, showing the error
+        _policy("(2; 2; 1)"),  # a vertex, but the camera would hit the tin
+        _policy("(2; 2; 3)"),  # reachable, above the tin
+        _analyzer(True, "a small green cube", 0.9),
+    ]
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"))
+    assert episode.success and episode.termination == "answered" and episode.answer == "a small green cube"
+    first, second = episode.steps
+    policy_calls = [c for c in first.calls if c.prompt_name == "policy"]
+    assert [c.outcome for c in policy_calls] == [Outcome.OK, Outcome.OK]
+    assert policy_calls[0].reasked and policy_calls[0].attempts == 2
+    assert first.attempts[0].startswith("(2; 2; 1): refused (collision")
+    assert first.attempts[1] == "(2; 2; 3): moved" and first.action.vertex == "(2; 2; 3)"
+    # the refusal was explained to the model in the re-ask
+    third_post = server.posts[3].body["messages"][0]["content"]
+    text = " ".join(p.get("text", "") for p in third_post) if isinstance(third_post, list) else third_post
+    assert "cannot go to (2; 2; 1)" in text
+    assert len(server.posts) == 5
+    assert episode.metrics["vlm_calls"] == 4 and episode.metrics["tokens_in"] == 500
+
+
+def test_garbage_and_server_errors_end_cleanly(server, world):
+    world.go_home()
+    server.script = [_analyzer(False), chat_reply("I think you should go left."), chat_reply("{'vertex': 3"),
+                     Reply(500, {"error": {"message": "boom"}})]
+    episode = run_episode(world, _client(server, max_retries=1), AgentConfig(action_space="3DD", max_iterations=3))
+    assert not episode.success and episode.termination == "max_iterations"
+    outcomes = [c.outcome for s in episode.steps for c in s.calls]
+    assert outcomes[:2] == [Outcome.OK, Outcome.INVALID_REPLY]
+    assert Outcome.SERVER_ERROR in outcomes
+    assert episode.steps[0].outcome == "no_action: policy call invalid_reply"
+    assert all(s.action is None for s in episode.steps)
+    assert episode.metrics["tlp"] == 0.0
+
+
+def test_an_answer_below_the_threshold_is_no_success(server, world):
+    world.go_home()
+    server.script = [_analyzer(True, "a small green cube", 0.5), _policy("(2; 2; 3)"),
+                     _analyzer(True, "a small green cube", 0.6)]
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD", max_iterations=2))
+    assert episode.termination == "max_iterations"
+    assert not episode.success and episode.answer == "" and episode.confidence == 0.0
+    assert episode.best_guess == "a small green cube"

@@ -1,0 +1,143 @@
+"""The information-gain next-best-view baseline on scenes with a wall hiding one side of the target."""
+
+import json
+
+import numpy as np
+import pytest
+
+from apvlm.episode.loop import AgentConfig
+from apvlm.methods.baselines import baseline_client, run_method
+from apvlm.methods.nbv import NBVConfig, NextBestView, region_of_interest, run_nbv
+from apvlm.methods.voxels import FREE, OCCUPIED, UNKNOWN
+from apvlm.records.episode import write_episode
+from apvlm.core.scene import load_scene
+from apvlm.world.sim.world import SimWorld
+
+BALL_XY = (0.05, 0.45)
+
+WALL_SCENE = """
+name = "ball_wall_{side}"
+query = "What is lying by the wall?"
+answers = ["golf ball", "ball"]
+
+[[objects]]
+name = "ball"
+kind = "ball"
+pos = [{bx}, {by}, 0.0]
+size = {{ radius = 0.0214 }}
+rgba = [0.95, 0.95, 0.95, 1.0]
+target = true
+
+[[objects]]
+name = "wall"
+kind = "box"
+pos = [{bx}, {wy}, 0.0]
+size = {{ x = 0.24, y = 0.02, z = 0.25 }}
+rgba = [0.2, 0.3, 0.7, 1.0]
+
+[jitter]
+pos_m = 0.0
+yaw_deg = 0.0
+"""
+
+
+def _wall_world(tmp_path_factory, side: str) -> SimWorld:
+    wall_y = BALL_XY[1] + (0.05 if side == "far" else -0.05)
+    path = tmp_path_factory.mktemp(side) / "scene.toml"
+    path.write_text(WALL_SCENE.format(side=side, bx=BALL_XY[0], by=BALL_XY[1], wy=wall_y))
+    return SimWorld(load_scene(path), "panda")
+
+
+@pytest.fixture(scope="module")
+def far_wall(tmp_path_factory):
+    """The wall behind the ball (seen from the robot): the open side faces the robot."""
+    with _wall_world(tmp_path_factory, "far") as w:
+        yield w
+
+
+@pytest.fixture(scope="module")
+def near_wall(tmp_path_factory):
+    """The wall between the robot and the ball: the open side faces away from it."""
+    with _wall_world(tmp_path_factory, "near") as w:
+        yield w
+
+
+def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
+    far_wall.go_home()
+    planner = NextBestView(far_wall)
+    obs = far_wall.observe()
+    planner.integrate(obs.depth, obs.T_base_cam)
+    vs = planner.map.voxel_size
+    # table cells (the lowest layer) in the home view, away from the ball and the wall
+    table = np.array([[x, y, 0.5 * vs] for x in (-0.2, -0.1, 0.0, 0.15) for y in (0.2, 0.3, 0.38)])
+    assert far_wall.bounds.contains(obs.T_base_cam[:3, 3]) and np.all(planner.map.state_at(table) == FREE)
+    wall_y = BALL_XY[1] + 0.05
+    wall_top = np.array([[x, wall_y, 0.25 + 0.25 * vs] for x in (0.0, 0.05, 0.1)])  # the cell the top is in
+    assert np.all(planner.map.state_at(wall_top) == OCCUPIED)
+    ball_top = np.array([[BALL_XY[0], BALL_XY[1], 2 * 0.0214 - 0.25 * vs]])
+    assert planner.map.state_at(ball_top)[0] == OCCUPIED
+    under_ball = np.array([[BALL_XY[0], BALL_XY[1], 0.5 * vs]])
+    behind_wall = np.array([[0.05, wall_y + 0.05, 0.5 * vs]])  # in the wall's shadow
+    assert planner.map.state_at(under_ball)[0] == UNKNOWN and planner.map.state_at(behind_wall)[0] == UNKNOWN
+
+
+def _first_view(world):
+    world.go_home()
+    episode = run_nbv(world, baseline_client("NBV", "oracle", world), NBVConfig())
+    moved = [s for s in episode.steps if s.action is not None]
+    assert moved, [s.attempts for s in episode.steps]
+    return episode, moved[0]
+
+
+@pytest.mark.parametrize("side", ["far", "near"])
+def test_the_planner_looks_from_the_open_side(side, far_wall, near_wall):
+    world = far_wall if side == "far" else near_wall
+    wall_y = BALL_XY[1] + (0.05 if side == "far" else -0.05)
+    episode, step = _first_view(world)
+    T = step.action.camera_pose()
+    camera_y = T[:3, 3][1]
+    # the camera is on the ball's side of the wall, and the ball is in full view from there
+    assert (camera_y - wall_y) * (BALL_XY[1] - wall_y) > 0
+    assert world.target_identifiable(T)
+    assert episode.success and episode.termination == "answered"
+    # every candidate behind the wall would have revealed less than the chosen one
+    planner = NextBestView(world)
+    home = episode.steps[0].observation
+    planner.integrate(home.depth, home.T_base_cam)
+    gains = planner.gains()
+    behind = (planner.poses[:, 1, 3] - wall_y) * (BALL_XY[1] - wall_y) < 0
+    chosen = int(step.attempts[-1].split("gain ")[1].split(" ")[0])  # "(x; y; z): gain N cells ...: moved"
+    assert gains[behind].max() < chosen
+
+
+def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
+    far_wall.go_home()
+    episode = run_method("NBV", far_wall, baseline_client("NBV", "oracle", far_wall), AgentConfig())
+    assert episode.config.action_space == "NBV"
+    expected = {"tlp", "pe", "oe_deg", "oracle_hit", "iterations", "moves", "vlm_calls", "tokens_in", "tokens_out",
+                "cost_usd", "unpriced_calls", "cache_hits", "duration_s"}
+    assert set(episode.metrics) == expected
+    assert episode.metrics["tlp"] > 0 and episode.metrics["moves"] >= 1
+    assert episode.metrics["vlm_calls"] == len(episode.steps)  # one analyzer call per view
+    assert all(c.prompt_name == "analyzer" for s in episode.steps for c in s.calls)
+    record = json.loads(write_episode(episode, tmp_path / "ep", meta={"scene": "ball_wall_far"}).read_text())
+    assert record["action_space"] == "NBV" and record["success"] is True
+    assert record["steps"][0]["action"]["description"] == episode.steps[0].action.describe()
+
+
+def test_it_stops_when_no_view_gains_enough(far_wall):
+    far_wall.go_home()
+    episode = run_nbv(far_wall, baseline_client("NBV", "oracle", far_wall), NBVConfig(min_gain_fraction=1.0))
+    assert episode.termination == "no_gain" and len(episode.steps) == 1
+    assert episode.metrics["tlp"] == 0.0 and np.allclose(far_wall.T_base_cam, far_wall.T_base_home, atol=1e-3)
+
+
+def test_region_is_the_host_container(world_factory):
+    world = world_factory("mug_inclined")
+    roi = region_of_interest(world, margin=0.0)
+    mug = world.placement.by_name("mug")
+    rim_centre = (mug.T_base_obj @ np.array([0.0, 0.0, mug.shape.opening_height, 1.0]))[:3]
+    ball = world.placement.by_name("ball").T_base_obj[:3, 3]
+    for p in (rim_centre, ball, mug.T_base_obj[:3, 3]):
+        assert np.all(p >= np.asarray(roi.lo) - 1e-9) and np.all(p <= np.asarray(roi.hi) + 1e-9)
+    assert roi.lo[2] >= 0.0

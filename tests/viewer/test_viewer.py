@@ -1,0 +1,199 @@
+"""The episode and sweep pages, opened in headless Chromium (Debian's ``chromium``).
+
+The pages report what loaded in a hidden ``#apvlm-status`` element, read back with
+``--dump-dom``. Without Chromium these tests fail and say how to install it (the project's
+set-up installs it); ``APVLM_NO_BROWSER=1`` skips them instead, for machines that cannot have it.
+``APVLM_UPDATE_DOCS=1`` also saves the screenshots to ``docs/viewer/``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from apvlm.episode.loop import AgentConfig
+from apvlm.app.run import RunOptions, run_one
+from apvlm.viewer import ViewerError, write_episode_page, write_sweep_page
+from apvlm.viewer.episode_folder import load_episode_folder
+from apvlm.viewer.summary import summarise, wilson_interval
+from apvlm.viewer.sweep_page import load_results
+
+DOCS = Path(__file__).resolve().parents[2] / "docs" / "viewer"
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
+         "--virtual-time-budget=5000"]
+
+# (scene, action space, vlm, seed, max iterations): a success, a wander that never answers, and NAP.
+JOBS = [("mug_inclined", "3Dx", "oracle", 0, 10), ("mug_inclined", "3DD", "random", 1, 3),
+        ("tin_upright", "NAP", "oracle", 0, 10)]
+
+
+def _browser() -> str:
+    exe = shutil.which("chromium") or ("/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None)
+    if exe is None:
+        if os.environ.get("APVLM_NO_BROWSER") == "1":
+            pytest.skip("APVLM_NO_BROWSER=1: browser tests skipped")
+        pytest.fail("Chromium is not installed: run `make setup` (scripts/setup.sh installs Debian's chromium), "
+                    "or `apt-get install chromium`; APVLM_NO_BROWSER=1 skips these tests")
+    return exe
+
+
+def _chromium(tmp: Path, url: str, *args: str) -> str:
+    profile = tmp / "chromium-profile"
+    out = subprocess.run([_browser(), *FLAGS, f"--user-data-dir={profile}", *args, url], capture_output=True,
+                         text=True, timeout=120, check=False)
+    assert out.returncode == 0, out.stderr[-2000:]
+    return out.stdout
+
+
+def _status(dom: str) -> dict[str, str]:
+    tag = re.search(r'<div id="apvlm-status"[^>]*>', dom)
+    assert tag is not None, "the page has no status element"
+    return dict(re.findall(r'data-([a-z-]+)="([^"]*)"', tag.group(0)))
+
+
+def _screenshot(tmp: Path, page: Path, name: str, height: int) -> Path:
+    shot = tmp / name
+    _chromium(tmp, page.as_uri(), f"--screenshot={shot}", f"--window-size=1280,{height}")
+    assert shot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    if os.environ.get("APVLM_UPDATE_DOCS") == "1":
+        DOCS.mkdir(parents=True, exist_ok=True)
+        shutil.copy(shot, DOCS / name)
+    return shot
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    """A small sweep folder in the results.jsonl contract of issue 6, from real oracle/random episodes."""
+    out = tmp_path_factory.mktemp("sweep")
+    lines = []
+    for scene, space, vlm, seed, iters in JOBS:
+        key = f"{scene}__panda__{space}__{vlm}__two-call__s{seed}"
+        _, path = run_one(RunOptions(scene=scene, vlm=vlm, seed=seed, out=out / "episodes" / key,
+                                     agent=AgentConfig(action_space=space, max_iterations=iters)), out=io.StringIO())
+        record = json.loads(path.read_text(encoding="utf-8"))
+        n_steps = len(record["steps"])
+        record = {k: v for k, v in record.items() if k not in ("steps", "trajectory")}
+        record.update(key=key, method=space, episode_dir=f"episodes/{key}", n_steps=n_steps)
+        lines.append(json.dumps(record))
+    (out / "results.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return out
+
+
+def _episode(sweep: Path, k: int = 0) -> Path:
+    scene, space, vlm, seed, _ = JOBS[k]
+    return sweep / "episodes" / f"{scene}__panda__{space}__{vlm}__two-call__s{seed}"
+
+
+def test_episode_page_in_browser(sweep, tmp_path):
+    folder = _episode(sweep, 0)
+    record = json.loads((folder / "episode.json").read_text(encoding="utf-8"))
+    page = write_episode_page(folder, out=tmp_path / "alone" / "episode.html")  # images embedded: moves anywhere
+    dom = _chromium(tmp_path, page.as_uri(), "--dump-dom")
+    status = _status(dom)
+    n = len(record["steps"])
+    images = sum(1 for s in record["steps"] for f in ("view", "overlay") if s.get(f)) + n  # + the thumbnails
+    assert status["ready"] == "yes"
+    assert int(status["images-total"]) == images
+    assert int(status["images-loaded"]) == images, "some timeline images did not decode"
+    assert int(status["images-min-width"]) > 0
+    assert re.search(r'<span id="step-count">(\d+)</span>', dom).group(1) == str(n)
+    assert len(re.findall(r'<article class="card step"', dom)) == n
+    assert "What is inside the mug?" in dom and "golf ball" in dom
+    assert "Perception Analyzer" in dom, "the rebuilt prompt is on the page"
+    assert dom.count('<svg xmlns="http://www.w3.org/2000/svg" class="plot"') == 2
+    _screenshot(tmp_path, page, "episode.png", 2600)
+
+
+def test_episode_page_linked_images_and_missing_image(sweep, tmp_path):
+    folder = tmp_path / "copy"
+    shutil.copytree(_episode(sweep, 1), folder)
+    record = json.loads((folder / "episode.json").read_text(encoding="utf-8"))
+    (folder / record["steps"][-1]["view"]).unlink()
+    page = write_episode_page(folder, embed=False)
+    assert "data:image" not in page.read_text(encoding="utf-8")
+    status = _status(_chromium(tmp_path, page.as_uri(), "--dump-dom"))
+    views = sum(1 for s in record["steps"] for f in ("view", "overlay") if s.get(f))
+    # The missing view is a visible "missing" box, not a broken image; its thumbnail too.
+    assert int(status["images-total"]) == int(status["images-loaded"]) == views - 1 + len(record["steps"]) - 1
+    assert "is missing from the episode folder" in page.read_text(encoding="utf-8")
+
+
+def test_sweep_page_in_browser(sweep, tmp_path):
+    page = write_sweep_page(sweep)
+    records, bad = load_results(sweep)
+    assert bad == 0 and len(records) == len(JOBS)
+    dom = _chromium(tmp_path, page.as_uri(), "--dump-dom")
+    status = _status(dom)
+    assert int(status["rows-total"]) == int(status["rows-shown"]) == len(JOBS)
+    assert re.search(r'<span id="episode-count">(\d+)</span>', dom).group(1) == str(len(JOBS))
+    for r in records:  # every row links to an episode page that exists
+        href = f'{r["episode_dir"]}/episode.html'
+        assert f'href="{href}"' in dom
+        assert (sweep / href).is_file()
+    correct = sum(1 for r in records if r["success"])
+    filtered = _status(_chromium(tmp_path, page.as_uri() + "?outcome=correct", "--dump-dom"))
+    assert int(filtered["rows-shown"]) == correct < len(JOBS)
+    by_scene = _status(_chromium(tmp_path, page.as_uri() + "?scene=mug_inclined&method=3DD", "--dump-dom"))
+    assert int(by_scene["rows-shown"]) == 1
+    _screenshot(tmp_path, page, "sweep.png", 1400)
+    # An episode page written for the sweep links back to it and loads its images from beside it.
+    episode_dom = _chromium(tmp_path, (_episode(sweep, 1) / "episode.html").as_uri(), "--dump-dom")
+    status = _status(episode_dom)
+    assert int(status["images-loaded"]) == int(status["images-total"]) > 0
+    assert 'href="../../sweep.html"' in episode_dom
+
+
+def test_results_with_a_torn_line_and_a_rerun(sweep, tmp_path):
+    folder = tmp_path / "sweep"
+    shutil.copytree(sweep, folder)
+    lines = (folder / "results.jsonl").read_text(encoding="utf-8").splitlines()
+    (folder / "results.jsonl").write_text("\n".join(lines + [lines[0], '{"scene": "tin_up']) + "\n", encoding="utf-8")
+    records, bad = load_results(folder)
+    assert bad == 1 and len(records) == len(JOBS)  # the repeated key counts once
+    html = write_sweep_page(folder, episode_pages=False).read_text(encoding="utf-8")
+    assert "1 unreadable line(s)" in html
+    assert html.count("<tr data-scene=") == len(JOBS)
+
+
+def test_missing_folders_raise_viewer_errors(tmp_path):
+    with pytest.raises(ViewerError, match="episode.json does not exist"):
+        write_episode_page(tmp_path)
+    with pytest.raises(ViewerError, match="results.jsonl does not exist"):
+        write_sweep_page(tmp_path)
+
+
+def test_prompts_are_rebuilt_from_calls_jsonl(sweep):
+    ep = load_episode_folder(_episode(sweep, 0))
+    first = ep.prompts[0][0]
+    assert first.note == ""
+    assert "Question: What is inside the mug?" in first.text and "JSON schema" in first.text
+    policy = ep.prompts[0][1]
+    assert "rot_x_deg" in policy.text and "$" not in policy.text.replace("$$", "")
+
+
+def test_wilson_interval_known_values():
+    lo, hi = wilson_interval(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=1e-4)
+    lo, hi = wilson_interval(5, 10)
+    assert (lo, hi) == pytest.approx((0.2366, 0.7634), abs=1e-4)
+    assert wilson_interval(0, 0) == (0.0, 1.0)
+    with pytest.raises(ValueError):
+        wilson_interval(3, 2)
+
+
+def test_summarise_groups_and_means():
+    records = [{"method": "3Dx", "vlm": "o", "success": True, "metrics": {"tlp": 1.0, "oracle_hit": True}},
+               {"method": "3Dx", "vlm": "o", "success": False, "metrics": {"tlp": 3.0, "oracle_hit": False}},
+               {"action_space": "NAP", "vlm": "o", "success": False, "metrics": {"tlp": 0.0}}]
+    groups = summarise(records, lambda r: (r.get("method") or r["action_space"],))
+    assert [g.key for g in groups] == [("3Dx",), ("NAP",)]
+    assert groups[0].n == 2 and groups[0].successes == 1 and groups[0].oracle_hits == 1
+    assert groups[0].means["tlp"] == 2.0 and groups[0].interval == wilson_interval(1, 2)
