@@ -135,6 +135,8 @@ class Episode:
             that never reached the threshold has no final answer and does not succeed.
         best_guess: The most confident answer given at all, even below the threshold (for
             analysis only; it never counts as success).
+        grid: The grid the policy was shown, anchored where the run's markers put it (None for
+            NAP and for baselines without one); records carry it so readers need not rebuild it.
     """
 
     query: str
@@ -147,11 +149,12 @@ class Episode:
     trajectory: np.ndarray
     metrics: dict[str, Any]
     best_guess: str = ""
+    grid: Grid | None = None
 
 
 def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[Step], trajectory: np.ndarray,
              termination: str, answer: str = "", confidence: float = 0.0, best_guess: str = "",
-             extra_metrics: dict[str, Any] | None = None) -> Episode:
+             extra_metrics: dict[str, Any] | None = None, grid: Grid | None = None) -> Episode:
     """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
 
     ``answer`` counts only when ``termination`` is ``answered`` (see :class:`Episode`).
@@ -169,6 +172,7 @@ def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[St
         trajectory=trajectory,
         metrics={**episode_metrics(world, trajectory, steps), **(extra_metrics or {})},
         best_guess=best_guess or final,
+        grid=grid,
     )
 
 
@@ -392,7 +396,7 @@ class _Agent:
             self.on_step(steps[-1])
         return conclude(self.world, query=self.query, config=self.config, steps=steps, trajectory=trajectory,
                         termination=termination, answer=final_answer, confidence=final_confidence,
-                        best_guess=best_answer)
+                        best_guess=best_answer, grid=self.grid)
 
     def _enhance(self, step: Step) -> None:
         """The Enhanced Observation of the step's view: the grid drawn over it."""
