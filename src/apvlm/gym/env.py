@@ -1,0 +1,217 @@
+"""``apvlm/ActivePerception-v0``: an AP-VLM scene as a Gymnasium environment, for your own policy.
+
+The environment is the Active Perception Policy's side of AP-VLM with the simulator's
+ground-truth Perception Analyzer: each step moves the wrist camera to the action's pose (or
+refuses, and the camera stays), takes the next view and draws the grid over it, exactly as
+``apvlm run`` does. An episode terminates when the target becomes identifiable from the view
+(the oracle analyzer's verdict, see :mod:`apvlm.methods.ground_truth`), with reward 1; it is
+truncated after ``max_iterations`` views (paper: 10), like an AP-VLM episode; every other step
+gives reward 0. NAP terminates on its first step: it never moves.
+
+Observation (a dict):
+    ``rgb``: (H, W, 3) uint8 wrist-camera view. ``overlay``: the same view with the grid drawn
+    (the Enhanced Observation; the plain view for NAP). ``camera_pose``: (4, 4) T_base_cam,
+    OpenCV axes, metres, base frame. ``step``: the view's index, 0 at home.
+
+``info``: ``answerable`` (ground truth: the target covers ``answerable_pixels`` or more),
+``target_pixels``, ``answerable_pixels``, ``action`` (what the step did, e.g. ``(1.5; 2; 2) rot
+x +35``), ``refusal`` (why the action was not executed, or None), ``metrics`` (TLP, PE, OE, oracle
+hit and counts so far, as in an episode record) and, at the end, ``record`` (the episode folder,
+when ``record_dir`` is given; it is the same record ``apvlm run`` writes).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from apvlm.app.worlds import make_world
+from apvlm.core.scene import load_scene
+from apvlm.episode.actions import ActionError, make_grid
+from apvlm.episode.actions import action_space as action_space_named
+from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
+from apvlm.episode.metrics import episode_metrics
+from apvlm.gym.spaces import ActionMapping
+from apvlm.perception.overlay import EnhancedObserver
+from apvlm.records.episode import write_episode
+from apvlm.vlm.replies import AnalyzerReply
+
+__all__ = ["ActivePerceptionEnv"]
+
+_POSE_BOUND_M = 5.0
+
+
+class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
+    """One AP-VLM scene, robot and action space (see the module docs).
+
+    Args:
+        scene: A packaged scene name or a scene TOML file.
+        robot: A robot of :data:`apvlm.app.worlds.ROBOTS`.
+        action_space: One of the eight AP-VLM spaces (``NAP`` ... ``3Dxy``).
+        max_iterations: Views per episode, home included (paper: 10).
+        render_mode: ``"rgb_array"`` (the overlay of the current view) or None.
+        record_dir: Write each finished episode's record under this folder, one sub-folder per
+            episode (``episode_000``, ...); None writes nothing.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+
+    def __init__(self, scene: str = "mug_inclined", robot: str = "panda", action_space: str = "3Dx", *,
+                 max_iterations: int = 10, render_mode: str | None = None,
+                 record_dir: str | Path | None = None) -> None:
+        self.config = AgentConfig(action_space=action_space, max_iterations=max_iterations)
+        self.space = action_space_named(action_space)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise gymnasium.error.Error(f"render_mode must be 'rgb_array' or None, not {render_mode!r}")
+        self.render_mode = render_mode
+        self.record_dir = Path(record_dir) if record_dir is not None else None
+        self._scene = load_scene(scene)
+        self._robot = robot
+        self._world: Any = None
+        self._episodes = 0
+        self._open_world(seed=None)
+        camera = self._world.intrinsics
+        image = spaces.Box(0, 255, (camera.height, camera.width, 3), np.uint8)
+        self.observation_space = spaces.Dict({
+            "rgb": image,
+            "overlay": image,
+            # a rigid transform of a camera within a few metres of the base
+            "camera_pose": spaces.Box(-_POSE_BOUND_M, _POSE_BOUND_M, (4, 4), np.float64),
+            "step": spaces.Discrete(max_iterations),
+        })
+        self.action_space = self._mapping.gym_space
+
+    # -- gymnasium API ---------------------------------------------------------------------------
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode at the home view of a new trial.
+
+        The trial's scene jitter comes from ``seed`` (the same seed gives the same trial), else
+        from the environment's generator. ``options`` may name another ``scene`` or ``robot``.
+        """
+        super().reset(seed=seed)
+        options = options or {}
+        if "scene" in options:
+            self._scene = load_scene(options["scene"])
+        if "robot" in options:
+            self._robot = options["robot"]
+        trial = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
+        self._open_world(seed=trial)
+        self._trial = trial
+        self._steps: list[Step] = []
+        self._trajectory = [self._world.T_base_cam[:3, 3].copy()]
+        self._step = self._look(index=0)
+        return self._observation(), self._info(action="home", refusal=None)
+
+    def step(self, action: Any):
+        """Move the camera by ``action`` (a sample of :attr:`action_space`) and look again."""
+        if not hasattr(self, "_step"):
+            raise gymnasium.error.ResetNeeded("call reset() before step()")
+        step = self._step
+        refusal: str | None = None
+        description = "stay"
+        if self.space.moves:
+            try:
+                wanted = self._mapping.decode(action)
+            except ActionError as error:
+                wanted, refusal = None, f"invalid action: {error}"
+            if wanted is not None:
+                description = wanted.describe()
+                motion = self._world.move_camera(wanted.camera_pose())
+                step.attempts.append(f"{description}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
+                if motion.ok:
+                    step.action, step.outcome = wanted, "moved"
+                    step.motion = {"ok": True, "reason": None, "length": motion.length, "duration": motion.duration}
+                    step.camera_path = motion.camera_path
+                    self._trajectory.extend(motion.camera_path[1:])
+                else:
+                    refusal = motion.reason
+            if refusal is not None and not step.outcome:
+                step.outcome = f"no_action: {refusal}"
+        if not self.space.moves:  # the analyzer's verdict at home is final
+            terminated, truncated = True, False
+            step.outcome = "answered" if step.analysis.answerable else "no_active_perception"
+        else:
+            self._step = step = self._look(index=step.index + 1)
+            terminated = bool(step.analysis.answerable)
+            truncated = not terminated and step.index >= self.config.max_iterations - 1
+            if terminated:
+                step.outcome = "answered"
+            elif truncated:
+                step.outcome = "max_iterations"
+        info = self._info(action=description, refusal=refusal)
+        if (terminated or truncated) and self.record_dir is not None:
+            info["record"] = self._write_record()
+        return self._observation(), float(self._step.analysis.answerable and terminated), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The overlay of the current view (``rgb_array``), or None without a render mode."""
+        if self.render_mode != "rgb_array" or not hasattr(self, "_step"):
+            return None
+        return self._overlay_of(self._step)
+
+    def close(self) -> None:
+        if self._world is not None:
+            self._world.close()
+            self._world = None
+
+    # -- internals -------------------------------------------------------------------------------
+
+    def _open_world(self, *, seed: int | None) -> None:
+        self.close()
+        self._world = make_world(self._scene, self._robot, seed=seed)
+        self.grid = make_grid(self.space, self._world.markers.reference.T_base_marker)
+        self._mapping = ActionMapping(self.space, self.grid)
+        self._observer = EnhancedObserver(self._world.markers, self.grid) if self.grid is not None else None
+
+    def _look(self, *, index: int) -> Step:
+        """The view from where the camera is, with the ground-truth verdict and the grid drawn."""
+        observation = self._world.observe()
+        step = Step(index=index, T_base_cam=observation.T_base_cam, observation=observation)
+        pixels, need = self._world.target_pixels(), self._world.answerable_pixels
+        answerable = pixels >= need
+        self._pixels = pixels
+        step.analysis = AnalyzerReply(answerable=answerable, answer=self._scene.answers[0] if answerable else "",
+                                      confidence=1.0 if answerable else 0.0,
+                                      reasoning=f"ground truth: target covers {pixels} px (need {need})")
+        if self._observer is not None:
+            eo = self._observer.observe(observation.rgb, observation.intrinsics, observation.T_base_cam,
+                                        labels=self.space.labels, camera_position_base=observation.T_base_cam[:3, 3])
+            step.overlay, step.overlay_source = eo.image, eo.source
+        self._steps.append(step)
+        return step
+
+    def _overlay_of(self, step: Step) -> np.ndarray:
+        return step.overlay if step.overlay is not None else step.observation.rgb
+
+    def _observation(self) -> dict[str, Any]:
+        step = self._step
+        # copies: a caller keeps what it was given, and NAP's step shows the same view again
+        return {"rgb": step.observation.rgb.copy(), "overlay": self._overlay_of(step).copy(),
+                "camera_pose": np.array(step.T_base_cam, dtype=np.float64), "step": step.index}
+
+    def _info(self, *, action: str, refusal: str | None) -> dict[str, Any]:
+        pixels, need = self._pixels, self._world.answerable_pixels  # of the current view
+        return {"answerable": pixels >= need, "target_pixels": pixels, "answerable_pixels": need,
+                "action": action, "refusal": refusal,
+                "metrics": episode_metrics(self._world, np.asarray(self._trajectory), self._steps)}
+
+    def _episode(self) -> Episode:
+        last = self._steps[-1]
+        answered = last.outcome == "answered"
+        return conclude(self._world, query=self._scene.query, config=self.config, steps=self._steps,
+                        trajectory=np.asarray(self._trajectory), termination=last.outcome,
+                        answer=last.analysis.answer if answered else "",
+                        confidence=last.analysis.confidence if answered else 0.0, grid=self.grid)
+
+    def _write_record(self) -> str:
+        folder = self.record_dir / f"episode_{self._episodes:03d}"
+        self._episodes += 1
+        meta = {"scene": self._scene.name, "robot": self._robot, "vlm": "gymnasium-policy", "seed": self._trial,
+                "answers": list(self._scene.answers), "llm": None}
+        return str(write_episode(self._episode(), folder, meta=meta))
+
