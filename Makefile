@@ -2,7 +2,7 @@
 VENV ?= .venv
 export MUJOCO_GL ?= egl
 
-.PHONY: setup demo test bench clean
+.PHONY: setup demo test test-fast lint bench clean
 
 $(VENV)/.installed: pyproject.toml scripts/setup.sh
 	VENV=$(VENV) bash scripts/setup.sh
@@ -12,8 +12,20 @@ setup: $(VENV)/.installed
 demo: $(VENV)/.installed
 	$(VENV)/bin/apvlm demo
 
+# everything, as CI runs it
 test: $(VENV)/.installed
 	$(VENV)/bin/python -m pytest -q
+
+# the inner loop: all but the tests marked slow
+test-fast: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest -q -m "not slow"
+
+# style, the import layers and the types of src/
+lint: $(VENV)/.installed
+	$(VENV)/bin/ruff check src tests benchmarks docs
+	$(VENV)/bin/ruff format --check src tests benchmarks docs
+	$(VENV)/bin/lint-imports
+	$(VENV)/bin/mypy
 
 bench: $(VENV)/.installed
 	$(VENV)/bin/python benchmarks/world_stages.py
