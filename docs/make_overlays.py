@@ -11,17 +11,17 @@ from pathlib import Path
 
 import cv2
 
-from apvlm.perception.grid import grid_spec
-from apvlm.perception.overlay import EnhancedObserver
+from apvlm.app.worlds import make_world
 from apvlm.core.scene import load_scene, packaged_scenes
-from apvlm.world.sim.world import SimWorld
+from apvlm.perception.grid import grid_spec
+from apvlm.perception.observer import EnhancedObserver
 
 OUT = Path(__file__).resolve().parent
 
 
 def main() -> None:
     for k, name in enumerate(sorted(packaged_scenes())):
-        with SimWorld(load_scene(name), "panda", seed=None) as world:
+        with make_world(load_scene(name), "panda", seed=None) as world:
             obs = world.observe(depth=False)
             kinds = ("3D", "2D") if k == 0 else ("3D",)
             for kind in kinds:

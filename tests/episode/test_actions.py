@@ -5,21 +5,32 @@ from apvlm.episode.actions import ACTION_SPACES, ActionError, action_from_reply,
 from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import look_down_rotation, rotation_angle
 from apvlm.episode.knowledge import Knowledge, Visit
+from apvlm.perception.grid import grid_spec
+from apvlm.perception.marker_layout import default_layout
+
+ANCHOR = default_layout().reference.T_base_marker
 
 
 def test_the_eight_spaces_of_the_paper():
     assert list(ACTION_SPACES) == ["NAP", "2DNA", "2DA", "3DD", "3DC", "3Dx", "3DxN", "3Dxy"]
-    assert not action_space("NAP").moves and make_grid(action_space("NAP")) is None
+    assert not action_space("NAP").moves and make_grid(action_space("NAP"), ANCHOR) is None
     assert not action_space("2DNA").labels and action_space("2DA").labels
     assert not action_space("3DxN").home_image and action_space("3Dx").home_image
     with pytest.raises(ConfigError, match="3Dxy"):
         action_space("4D")
 
 
+def test_each_space_draws_the_papers_2d_or_3d_grid():
+    # The action space chooses the grid; the grid module knows only 2D and 3D geometry.
+    assert make_grid(action_space("2DNA"), ANCHOR).spec == make_grid(action_space("2DA"), ANCHOR).spec == grid_spec("2D")
+    for name in ("3DD", "3DC", "3Dx", "3DxN", "3Dxy"):
+        assert make_grid(action_space(name), ANCHOR).spec == grid_spec("3D")
+
+
 @pytest.mark.parametrize("name", list(ACTION_SPACES))
 def test_each_space_yields_only_poses_it_allows(name):
     space = action_space(name)
-    grid = make_grid(space)
+    grid = make_grid(space, ANCHOR)
     actions = candidate_actions(space, grid) if grid else []
     if not space.moves:
         assert actions == []
@@ -45,7 +56,7 @@ def test_each_space_yields_only_poses_it_allows(name):
 
 def test_replies_outside_the_space_are_refused_with_a_reason():
     s3dd, s3dx, s2da = action_space("3DD"), action_space("3Dx"), action_space("2DA")
-    g3, g2 = make_grid(s3dd), make_grid(s2da)
+    g3, g2 = make_grid(s3dd, ANCHOR), make_grid(s2da, ANCHOR)
     with pytest.raises(ActionError, match="on the table"):
         action_from_reply(s3dd, g3, vertex="(1; 1; 0)")
     with pytest.raises(ActionError, match="outside the grid"):
@@ -67,7 +78,7 @@ def test_replies_outside_the_space_are_refused_with_a_reason():
 
 
 def test_knowledge_flags_revisits_and_renders_history():
-    space, grid = action_space("3Dx"), make_grid(action_space("3Dx"))
+    space, grid = action_space("3Dx"), make_grid(action_space("3Dx"), ANCHOR)
     a = action_from_reply(space, grid, point=(1.0, 2.0, 3.0), rot_x_deg=35)
     k = Knowledge()
     k.add(Visit(0, "home", (-0.1, 0.3, 0.8), answerable=False, reasoning="mug faces away"))

@@ -55,7 +55,7 @@ def test_3dxn_never_shows_the_home_image_and_3dx_does():
 
 
 def test_2dna_overlay_has_no_labels_and_2da_has(monkeypatch):
-    from apvlm.perception.overlay import EnhancedObserver
+    from apvlm.perception.observer import EnhancedObserver
 
     drawn = {}
     observe = EnhancedObserver.observe

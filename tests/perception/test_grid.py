@@ -6,23 +6,26 @@ import numpy as np
 import pytest
 
 from apvlm.core.geometry import make_transform, rot_z
-from apvlm.perception.grid import Grid, GridError, GridSpec, grid_spec
-from apvlm.perception.markers import WORKSPACE_ORIGIN, default_layout
+from apvlm.perception.errors import GridError
+from apvlm.perception.grid import Grid, GridSpec, grid_spec
+from apvlm.perception.marker_layout import WORKSPACE_ORIGIN, default_layout
+
+# The paper's anchor: the default layout's reference marker, flat at the workspace origin.
+ANCHOR = default_layout().reference.T_base_marker
 
 
 def test_paper_2d_grid() -> None:
-    grid = Grid(grid_spec("2DA"), default_layout().reference.T_base_marker)
+    grid = Grid(grid_spec("2D"), ANCHOR)
     assert grid.shape == (4, 4, 1) and len(grid) == 16
     np.testing.assert_allclose(grid.positions_base[:, 2], 0.1)
     np.testing.assert_allclose(grid.vertex(0, 0).position_base, [-0.3, 0.1, 0.1])
     np.testing.assert_allclose(grid.vertex(3, 3).position_base, [0.3, 0.7, 0.1])
     np.testing.assert_allclose(np.diff(sorted(set(grid.positions_base[:, 0].round(9)))), 0.2)
     assert grid.vertex(2, 1).label == "(2; 1)"
-    assert grid_spec("2DNA") == grid_spec("2D")
 
 
 def test_paper_3d_cube() -> None:
-    grid = Grid(grid_spec("3DD"))
+    grid = Grid(grid_spec("3D"), ANCHOR)
     assert grid.shape == (4, 4, 4)
     lo, hi = grid.bounds_base()
     np.testing.assert_allclose(lo, WORKSPACE_ORIGIN)
@@ -31,15 +34,15 @@ def test_paper_3d_cube() -> None:
     assert grid.vertex(1, 2, 3).label == "(1; 2; 3)"
     # The home camera (-0.1, 0.3) is straight above column (1; 1).
     np.testing.assert_allclose(grid.vertex(1, 1, 3).position_base, [-0.1, 0.3, 0.3])
-    no_floor = Grid(grid_spec("3D", include_floor=False))
+    no_floor = Grid(grid_spec("3D", include_floor=False), ANCHOR)
     np.testing.assert_allclose(no_floor.heights_base, [0.1, 0.2, 0.3])
-    fine = Grid(grid_spec("3Dxy", spacing_xy=0.1))
+    fine = Grid(grid_spec("3D", spacing_xy=0.1), ANCHOR)
     assert fine.shape == (7, 7, 4)
 
 
 def test_ids_are_stable_and_unique() -> None:
     spec = grid_spec("3D")
-    a = Grid(spec)
+    a = Grid(spec, ANCHOR)
     b = Grid(spec, make_transform(rot_z(0.3), [0.1, 0.2, 0.0]))
     assert [v.id for v in a.vertices] == list(range(len(a)))
     assert [v.index for v in a.vertices] == [v.index for v in b.vertices]
@@ -60,7 +63,7 @@ def test_grid_follows_its_anchor() -> None:
 
 
 def test_contains_and_nearest_vertex() -> None:
-    grid = Grid(grid_spec("3D"))
+    grid = Grid(grid_spec("3D"), ANCHOR)
     assert grid.contains(np.array([0.0, 0.4, 0.15]))
     assert grid.contains(np.array([0.3, 0.7, 0.3]))
     assert not grid.contains(np.array([0.0, 0.4, 0.31]))
@@ -71,28 +74,28 @@ def test_contains_and_nearest_vertex() -> None:
 
 
 def test_edges_join_neighbours() -> None:
-    grid = Grid(grid_spec("3D"))
+    grid = Grid(grid_spec("3D"), ANCHOR)
     edges = grid.edges()
     # 4 levels x (2 directions x 4 lines x 3 segments) + 16 columns x 3 segments.
     assert len(edges) == 4 * 24 + 16 * 3
     lengths = np.linalg.norm(grid.positions_base[edges[:, 0]] - grid.positions_base[edges[:, 1]], axis=1)
     assert set(np.round(lengths, 9)) == {0.1, 0.2}
-    assert len(Grid(grid_spec("2D")).edges()) == 24
+    assert len(Grid(grid_spec("2D"), ANCHOR).edges()) == 24
 
 
 @pytest.mark.parametrize("text", ["(1; 2; 3)", "1;2;3", "(1, 2, 3)", " ( 1 ; 2 ; 3 ) "])
 def test_parse_label_variants(text: str) -> None:
-    assert Grid(grid_spec("3D")).parse_label(text).index == (1, 2, 3)
+    assert Grid(grid_spec("3D"), ANCHOR).parse_label(text).index == (1, 2, 3)
 
 
 @pytest.mark.parametrize("text", ["(1; 2)", "(4; 0; 0)", "(0; 0; 9)", "vertex A", ""])
 def test_parse_label_refuses(text: str) -> None:
     with pytest.raises(GridError):
-        Grid(grid_spec("3D")).parse_label(text)
+        Grid(grid_spec("3D"), ANCHOR).parse_label(text)
 
 
 def test_2d_parse_label_without_level() -> None:
-    assert Grid(grid_spec("2D")).parse_label("(3; 0)").index == (3, 0, 0)
+    assert Grid(grid_spec("2D"), ANCHOR).parse_label("(3; 0)").index == (3, 0, 0)
 
 
 @pytest.mark.parametrize(
@@ -110,6 +113,7 @@ def test_bad_specs(kwargs: dict) -> None:
         GridSpec(**kwargs)
 
 
-def test_unknown_action_space() -> None:
+def test_unknown_kind() -> None:
+    # Action-space names are the action layer's (tests/episode/test_actions.py); NAP has no grid.
     with pytest.raises(GridError, match="NAP"):
         grid_spec("NAP")

@@ -23,8 +23,8 @@ import numpy as np
 from apvlm.perception.camera import Intrinsics
 from apvlm.core.errors import ApvlmError
 from apvlm.perception.grid import grid_spec
-from apvlm.perception.markers import load_layout
-from apvlm.perception.overlay import EnhancedObserver
+from apvlm.perception.marker_layout import load_layout
+from apvlm.perception.observer import EnhancedObserver
 
 __all__ = ["IntrinsicsError", "ImageError", "NoMarkerError", "load_intrinsics", "add_overlay_parser", "overlay_command"]
 
@@ -174,7 +174,7 @@ def overlay_command(args: argparse.Namespace) -> int:
         ImageError: The image cannot be read or the output cannot be written.
         NoMarkerError: No layout marker was found in the photo, so there is no pose to draw with.
         IntrinsicsError: The intrinsics file is invalid.
-        apvlm.perception.markers.MarkerLayoutError: The layout file is invalid.
+        apvlm.perception.errors.MarkerLayoutError: The layout file is invalid.
     """
     bgr = cv2.imread(str(args.image), cv2.IMREAD_COLOR)
     if bgr is None:

@@ -38,9 +38,10 @@ from typing import Literal
 
 import numpy as np
 
-from apvlm.core.errors import ConfigError
+from apvlm.core.errors import ApvlmError, ConfigError
 from apvlm.core.geometry import look_down_rotation, make_transform
-from apvlm.perception.grid import Grid, GridError, Vertex, grid_spec
+from apvlm.perception.errors import GridError
+from apvlm.perception.grid import Grid, Vertex, grid_spec
 
 __all__ = [
     "ActionSpace",
@@ -113,14 +114,19 @@ def action_space(name: str) -> ActionSpace:
         raise ConfigError(f"unknown action space {name!r}; choose one of {' '.join(ACTION_SPACES)}") from None
 
 
-def make_grid(space: ActionSpace, T_base_marker: np.ndarray | None = None) -> Grid | None:
-    """The grid an action space draws and moves on (``None`` for NAP)."""
+def make_grid(space: ActionSpace, T_base_marker: np.ndarray) -> Grid | None:
+    """The grid an action space draws and moves on (``None`` for NAP).
+
+    Args:
+        space: The action space; its ``grid`` picks the paper's 2D or 3D grid.
+        T_base_marker: (4, 4) pose of the grid's anchor, the layout's reference marker [m, base].
+    """
     if space.grid is None:
         return None
     return Grid(grid_spec(space.grid), T_base_marker)
 
 
-class ActionError(ValueError):
+class ActionError(ApvlmError, ValueError):
     """A reply names no action of the space; the message is what the model is told."""
 
 

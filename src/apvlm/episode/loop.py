@@ -38,7 +38,7 @@ from apvlm.core.errors import ConfigError
 from apvlm.episode.metrics import episode_metrics
 from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
-from apvlm.perception.overlay import EnhancedObserver
+from apvlm.perception.observer import EnhancedObserver
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
 from apvlm.world.protocol import Observation

@@ -1,9 +1,13 @@
-"""The virtual grid of the Enhanced Observation: specs for each action space, vertices, labels.
+"""The virtual grid of the Enhanced Observation: 2D and 3D specs, vertices, labels.
 
-A grid is defined in the reference marker's frame ``M`` (the paper's ``V^M``) and placed in the
-base frame with that marker's layout pose: ``V^B = T_base_marker V^M``. With the default layout
-the reference marker (id 0) lies flat at the workspace origin (-0.3, 0.1, 0) with its axes
-along the base axes, so grid axes are base axes and the grid starts at the workspace origin.
+A grid is defined in its anchor's frame ``M`` (the paper's ``V^M``, the reference marker's
+frame) and placed in the base frame with the anchor's pose, which the caller passes:
+``V^B = T_base_marker V^M``. Vertex (0; 0) at height 0 lies at :attr:`GridSpec.offset` in the
+anchor frame, the anchor's centre by default. The paper anchors the grid on a reference marker
+lying flat at the workspace origin (-0.3, 0.1, 0) with its axes along the base axes (the default
+layout's marker 0, :func:`apvlm.perception.marker_layout.default_layout`), so that grid axes are
+base axes and the grid starts at the workspace origin. Which grid an action space draws is the
+action space's choice (:mod:`apvlm.episode.actions`); this module only knows the geometry.
 
 Vertices are named by integer indices, because a VLM can read and repeat small integers far
 more reliably than metric coordinates:
@@ -19,16 +23,16 @@ levels apart). :attr:`GridSpec.label_levels` switches the 3D suffix off.
 
 Paper defaults (see :func:`grid_spec`):
 
-- 2D (action spaces 2DNA, 2DA): 4 x 4 vertices spaced 0.2 m over the 0.6 x 0.6 m workspace
-  footprint, on one level 0.1 m above the table.
-- 3D (3DD, 3DC, 3Dx, 3DxN, 3Dxy): the cube 0.6 x 0.6 x 0.3 m from the workspace origin, levels
-  0.1 m apart. The paper gives no horizontal spacing for the cube; we use the 2D grid's 0.2 m
-  (4 x 4 vertices per level): 0.1 m would give 7 x 7 x 4 = 196 labels, unreadable at 640 x 480,
-  and with 0.2 m the home camera position (-0.1, 0.3) lies right above a vertex column, (1; 1).
-  The lowest level z = 0 (the table top) is included by default because the cube's floor lies
-  on the markers, which shows the VLM where the table is; a camera cannot go there, so the
-  action layer must refuse level-0 vertices (or build the spec with ``include_floor=False``,
-  giving levels 0.1, 0.2, 0.3 m with indices 0, 1, 2).
+- 2D: 4 x 4 vertices spaced 0.2 m over the 0.6 x 0.6 m workspace footprint, on one level
+  0.1 m above the table.
+- 3D: the cube 0.6 x 0.6 x 0.3 m from the workspace origin, levels 0.1 m apart. The paper gives
+  no horizontal spacing for the cube; we use the 2D grid's 0.2 m (4 x 4 vertices per level):
+  0.1 m would give 7 x 7 x 4 = 196 labels, unreadable at 640 x 480, and with 0.2 m the home
+  camera position (-0.1, 0.3) lies right above a vertex column, (1; 1). The lowest level z = 0
+  (the table top) is included by default because the cube's floor lies on the markers, which
+  shows the VLM where the table is; a camera cannot go there, so the action layer must refuse
+  level-0 vertices (or build the spec with ``include_floor=False``, giving levels 0.1, 0.2,
+  0.3 m with indices 0, 1, 2).
 """
 
 from __future__ import annotations
@@ -39,31 +43,15 @@ from typing import Literal
 
 import numpy as np
 
-from apvlm.core.errors import ApvlmError
-from apvlm.core.geometry import invert_transform, make_transform
-from apvlm.perception.markers import WORKSPACE_ORIGIN
+from apvlm.core.geometry import invert_transform
+from apvlm.perception.errors import GridError
 
-__all__ = ["GridError", "GridSpec", "Vertex", "Grid", "grid_spec", "GRID_KINDS"]
+__all__ = ["GridKind", "GRID_KINDS", "GridSpec", "grid_spec", "Vertex", "Grid"]
 
 GridKind = Literal["2D", "3D"]
 GRID_KINDS: tuple[GridKind, ...] = ("2D", "3D")
 
-# Action space -> grid kind; NAP has no grid.
-_ACTION_SPACE_KIND: dict[str, GridKind] = {
-    "2DNA": "2D",
-    "2DA": "2D",
-    "3DD": "3D",
-    "3DC": "3D",
-    "3Dx": "3D",
-    "3DxN": "3D",
-    "3Dxy": "3D",
-}
-
 _LABEL_RE = re.compile(r"^\(?\s*(-?\d+)\s*[;,]\s*(-?\d+)\s*(?:[;,]\s*(-?\d+)\s*)?\)?$")
-
-
-class GridError(ApvlmError):
-    """A grid spec is invalid, or a vertex index or label does not name a vertex of the grid."""
 
 
 @dataclass(frozen=True)
@@ -117,10 +105,10 @@ def grid_spec(
     include_floor: bool = True,
     plane_height: float = 0.1,
 ) -> GridSpec:
-    """The paper's grid for a grid kind (``"2D"``, ``"3D"``) or an action space name.
+    """The paper's grid of a kind: ``"2D"`` (one plane) or ``"3D"`` (the cube).
 
     Args:
-        kind: ``"2D"``, ``"3D"``, or an action space (``"2DNA"``, ``"3DD"``, ``"3Dxy"``, ...).
+        kind: ``"2D"`` or ``"3D"``.
         spacing_xy: Horizontal vertex spacing [m] (paper: 0.2 for the 2D grid; our choice for 3D).
         size_xy: Horizontal extent [m] (paper: 0.6 x 0.6).
         height: Height of the 3D cube [m] (paper: 0.3).
@@ -129,13 +117,11 @@ def grid_spec(
         plane_height: Height of the 2D grid above the table [m] (paper: 0.1).
 
     Raises:
-        GridError: Unknown kind or action space (NAP has no grid).
+        GridError: Unknown kind.
     """
-    resolved = _ACTION_SPACE_KIND.get(kind, kind if kind in GRID_KINDS else None)
-    if resolved is None:
-        choices = ", ".join([*GRID_KINDS, *_ACTION_SPACE_KIND])
-        raise GridError(f"no grid for {kind!r}; expected one of {choices}")
-    if resolved == "2D":
+    if kind not in GRID_KINDS:
+        raise GridError(f"no grid for {kind!r}; expected one of {', '.join(GRID_KINDS)}")
+    if kind == "2D":
         return GridSpec(kind="2D", size_xy=size_xy, spacing_xy=spacing_xy, heights=(plane_height,))
     n_levels = int(np.floor(round(height / level_spacing, 6)))
     heights = tuple(round(level_spacing * k, 9) for k in range(0 if include_floor else 1, n_levels + 1))
@@ -167,17 +153,13 @@ class Grid:
 
     Args:
         spec: The grid's shape.
-        T_base_marker: (4, 4) pose of the anchor (reference marker) in the base frame; by default
-            the workspace origin with base axes (the default layout's marker 0).
+        T_base_marker: (4, 4) pose of the anchor (the layout's reference marker) in the base
+            frame, [m]; the paper's is the workspace origin with base axes.
     """
 
-    def __init__(self, spec: GridSpec, T_base_marker: np.ndarray | None = None) -> None:
+    def __init__(self, spec: GridSpec, T_base_marker: np.ndarray) -> None:
         self.spec = spec
-        self.T_base_marker = (
-            np.array(T_base_marker, dtype=float)
-            if T_base_marker is not None
-            else make_transform(np.eye(3), WORKSPACE_ORIGIN)
-        )
+        self.T_base_marker = np.array(T_base_marker, dtype=float)
         nx, ny, nz = spec.shape
         ix, iy, iz = np.meshgrid(np.arange(nx), np.arange(ny), np.arange(nz), indexing="ij")
         # Flatten in id order (x fastest), so that positions_base[id] is vertex id.

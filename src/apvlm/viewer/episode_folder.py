@@ -58,6 +58,7 @@ def _reply_format(prompt_name: str, action_space: str | None) -> str | None:
     try:
         from apvlm.episode.actions import action_space as space_named, make_grid
         from apvlm.episode.loop import reply_models
+        from apvlm.perception.marker_layout import default_layout
         from apvlm.vlm.replies import AnalyzerReply
         from apvlm.vlm.schema import reply_format_text
 
@@ -66,7 +67,7 @@ def _reply_format(prompt_name: str, action_space: str | None) -> str | None:
         if action_space is None or prompt_name not in ("policy", "one_call"):
             return None
         space = space_named(action_space)
-        grid = make_grid(space)
+        grid = make_grid(space, default_layout().reference.T_base_marker)
         if grid is None:
             return None
         policy, one_call = reply_models(space, grid)

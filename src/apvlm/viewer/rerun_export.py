@@ -143,6 +143,7 @@ def write_rerun_recording(episode_dir: str | Path, *, out: str | Path | None = N
     rr = _rerun()
     from apvlm.episode.actions import ACTION_SPACES, make_grid
     from apvlm.perception.camera import Intrinsics
+    from apvlm.perception.marker_layout import default_layout
 
     folder = Path(episode_dir)
     try:
@@ -165,7 +166,7 @@ def write_rerun_recording(episode_dir: str | Path, *, out: str | Path | None = N
                 intrinsics = world.intrinsics
                 _log_scene(rr, rec, world)
         space = ACTION_SPACES.get(str(record.get("action_space")))
-        grid = make_grid(space) if space is not None else None
+        grid = make_grid(space, default_layout().reference.T_base_marker) if space is not None else None
         if grid is not None:
             rec.log("world/grid/vertices", rr.Points3D(grid.positions_base, labels=[v.label for v in grid.vertices],
                                                        radii=0.004, colors=[[120, 130, 140]]), static=True)

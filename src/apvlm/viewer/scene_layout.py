@@ -107,13 +107,13 @@ def _objects(scene_name: str, seed: int | None) -> tuple[tuple[ObjectOutline, ..
 def scene_layout(record: dict[str, Any]) -> SceneLayout:
     """The table layout of an episode record (``scene``, ``seed``, ``action_space``)."""
     from apvlm.episode.actions import ACTION_SPACES, make_grid
-    from apvlm.perception.markers import default_layout
+    from apvlm.perception.marker_layout import default_layout
 
     objects, note = _objects(str(record.get("scene", "")), record.get("seed"))
     layout = default_layout()
     markers = np.array([m.position for m in layout.markers])
     space = ACTION_SPACES.get(str(record.get("action_space")))
-    grid = make_grid(space) if space is not None else None
+    grid = make_grid(space, layout.reference.T_base_marker) if space is not None else None
     if grid is None:
         vertices, edges = np.empty((0, 3)), np.empty((0, 2), dtype=int)
     else:

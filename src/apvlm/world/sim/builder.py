@@ -19,7 +19,7 @@ import numpy as np
 
 from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.core.geometry import euler_xyz_to_matrix, make_transform, matrix_to_quat, quat_to_matrix
-from apvlm.perception.markers import MarkerLayout, card_size, marker_image
+from apvlm.perception.marker_layout import MarkerLayout, card_size, marker_image
 from apvlm.world.sim.placement import Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
 

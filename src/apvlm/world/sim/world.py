@@ -19,7 +19,7 @@ import numpy as np
 from apvlm.perception.camera import Intrinsics
 from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import look_down_rotation, make_transform, path_length
-from apvlm.perception.markers import MarkerLayout, default_layout
+from apvlm.perception.marker_layout import MarkerLayout, default_layout
 from apvlm.core.scene import Scene
 from apvlm.world.protocol import Motion, Observation
 from apvlm.world.sim.builder import BuiltModel, build_model

@@ -1,0 +1,276 @@
+"""Drawing the Enhanced Observation: grid lines, vertex dots, "(x; y)" labels, legend, markings.
+
+Lines get a dark halo and labels sit in dark, semi-opaque boxes so that both read on any scene;
+each level of a 3D grid has its own colour. Labels are placed beside their vertex on the least
+crowded side, never over another vertex's dot. Every size is for a 480 px high image and scales
+with the image.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from apvlm.perception.camera import Intrinsics
+from apvlm.perception.grid import Grid
+from apvlm.perception.projection import NEAR_M, GridProjection, line_segments_px, project_camera_points
+
+__all__ = ["OverlayStyle", "draw_grid"]
+
+
+@dataclass(frozen=True)
+class OverlayStyle:
+    """How the overlay looks. Sizes are for a 480 px high image and scale with the image.
+
+    Attributes:
+        level_colors: RGB colour of each level, lowest first (cycled when there are more).
+        plane_color: RGB colour of a single-level (2D) grid.
+        outline_color: RGB colour of line and text outlines (the contrasting halo).
+        line_px: Grid line width [px].
+        dot_px: Vertex dot radius [px].
+        font_scale: OpenCV Hershey font scale.
+        label_alpha: Opacity of the label boxes.
+        legend: Whether labelled 3D overlays get a legend of the level colours.
+    """
+
+    level_colors: tuple[tuple[int, int, int], ...] = (
+        (255, 235, 59),
+        (0, 229, 255),
+        (118, 255, 3),
+        (255, 90, 255),
+        (255, 160, 0),
+    )
+    plane_color: tuple[int, int, int] = (0, 229, 255)
+    outline_color: tuple[int, int, int] = (20, 20, 20)
+    line_px: float = 1.0
+    dot_px: float = 3.0
+    font_scale: float = 0.42
+    label_alpha: float = 0.7
+    legend: bool = True
+
+
+_SHIFT = 4  # sub-pixel bits for cv2 drawing
+_FONT = cv2.FONT_HERSHEY_SIMPLEX
+
+
+def _fixed(p: np.ndarray) -> tuple[int, int]:
+    return int(round(p[0] * (1 << _SHIFT))), int(round(p[1] * (1 << _SHIFT)))
+
+
+def _level_color(style: OverlayStyle, grid: Grid, level: int) -> tuple[int, int, int]:
+    if grid.shape[2] == 1:
+        return style.plane_color
+    return style.level_colors[level % len(style.level_colors)]
+
+
+def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> int:
+    w = min(a[2], b[2]) - max(a[0], b[0])
+    h = min(a[3], b[3]) - max(a[1], b[1])
+    return max(w, 0) * max(h, 0)
+
+
+def _place_label(
+    uv: np.ndarray,
+    size: tuple[int, int],
+    gap: int,
+    taken: list[tuple[int, int, int, int]],
+    image_wh: tuple[int, int],
+) -> tuple[int, int, int, int]:
+    """Box (x0, y0, x1, y1) for a label of ``size`` next to ``uv``: the free side, else the least crowded."""
+    w, h = size
+    u, v = int(round(uv[0])), int(round(uv[1]))
+    candidates = []
+    # Nearest ring first (diagonals, then sides), then the same ring pushed out: vertices that
+    # project onto one pixel (a column seen from straight above) fan their labels out around it.
+    for far in (0, h + gap // 2, 2 * h + gap):
+        candidates += [
+            (u + gap, v - gap - h - far),  # above right
+            (u + gap, v + gap + far),  # below right
+            (u - gap - w, v - gap - h - far),  # above left
+            (u - gap - w, v + gap + far),  # below left
+            (u + gap + far // 2, v - h // 2),  # right
+            (u - gap - w - far // 2, v - h // 2),  # left
+        ]
+    best, best_cost = None, None
+    for k, (x0, y0) in enumerate(candidates):
+        box = (x0, y0, x0 + w, y0 + h)
+        outside = (max(0, -x0) + max(0, box[2] - image_wh[0])) * h + (max(0, -y0) + max(0, box[3] - image_wh[1])) * w
+        cost = (sum(_overlap(box, t) for t in taken) + 2 * outside, k)
+        if best_cost is None or cost < best_cost:
+            best, best_cost = box, cost
+    return best
+
+
+def _put_text(image: np.ndarray, text: str, org: tuple[int, int], scale: float, thickness: int, color) -> None:
+    cv2.putText(image, text, org, _FONT, scale, color, thickness, cv2.LINE_AA)
+
+
+def draw_grid(
+    image: np.ndarray,
+    grid: Grid,
+    projection: GridProjection,
+    T_cam_base: np.ndarray,
+    intrinsics: Intrinsics,
+    *,
+    labels: bool = True,
+    style: OverlayStyle = OverlayStyle(),
+    camera_position_base: np.ndarray | None = None,
+    visited_vertex_ids: Iterable[int] = (),
+) -> tuple[np.ndarray, dict[int, tuple[int, int, int, int]], np.ndarray | None]:
+    """Draw grid lines, vertices, labels, legend and markings on a copy of an image.
+
+    Args:
+        image: (H, W, 3) uint8 RGB image.
+        grid: The grid.
+        projection: Its projection (:func:`project_grid`) with the same ``T_cam_base``.
+        T_cam_base: (4, 4) base frame in the camera frame.
+        intrinsics: The camera's intrinsics.
+        labels: Draw the "(x; y)" labels and the legend; off gives the paper's 2DNA overlay.
+        style: Colours and sizes.
+        camera_position_base: (3,) current camera position [m, base]; its footprint on the
+            grid's floor (straight below it) is marked with a crosshair.
+        visited_vertex_ids: Vertices already visited, ringed in white.
+
+    Returns:
+        ``(overlay, label_boxes, camera_uv)``: the RGB overlay, the box of each drawn label,
+        and the pixel of the camera footprint (None when not drawn).
+    """
+    out = np.ascontiguousarray(image.copy())
+    h_img, w_img = out.shape[:2]
+    s = min(w_img, h_img) / 480.0  # everything scales with the image
+    line_t = max(1, int(round(style.line_px * s)))
+    halo_t = line_t + max(1, int(round(s)))
+    dot_r = max(2, int(round(style.dot_px * s)))
+    font_scale = style.font_scale * s
+    text_t = max(1, int(round(s)))
+    outline = style.outline_color
+    nx, ny, nz = grid.shape
+    pieces = 16 if np.any(intrinsics.distortion) else 1
+
+    # Lines, far level first so that near ones stay on top; verticals in each level's colour
+    # below it. Each line gets a dark halo so it reads on light and dark backgrounds alike.
+    p_cam = grid.positions_base @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
+    edges = grid.edges()
+    level_of = np.array([v.index[2] for v in grid.vertices])
+    order = np.argsort([-np.mean(p_cam[e, 2]) for e in edges], kind="stable")
+    segments = []
+    for k in order:
+        a, b = edges[k]
+        color = _level_color(style, grid, int(min(level_of[a], level_of[b])))
+        vertical = level_of[a] != level_of[b]
+        for p, q in line_segments_px(p_cam[a], p_cam[b], intrinsics, pieces=pieces):
+            segments.append((p, q, color, vertical))
+    for p, q, _, vertical in segments:
+        cv2.line(out, _fixed(p), _fixed(q), outline, halo_t if not vertical else halo_t - 1, cv2.LINE_AA, _SHIFT)
+    for p, q, color, vertical in segments:
+        cv2.line(out, _fixed(p), _fixed(q), color, line_t if not vertical else max(1, line_t - 1), cv2.LINE_AA, _SHIFT)
+
+    visible = [int(i) for i in projection.ids[projection.in_image]]
+    visible.sort(key=lambda i: -projection.depth[i])
+    visited = set(int(i) for i in visited_vertex_ids)
+    for i in visible:
+        centre = _fixed(projection.uv[i])
+        color = _level_color(style, grid, grid.vertices[i].index[2])
+        if i in visited:
+            ring = dot_r + max(3, int(round(3 * s)))
+            cv2.circle(out, centre, ring << _SHIFT, outline, halo_t + 2, cv2.LINE_AA, _SHIFT)
+            cv2.circle(out, centre, ring << _SHIFT, (255, 255, 255), max(1, line_t + 1), cv2.LINE_AA, _SHIFT)
+        cv2.circle(out, centre, dot_r << _SHIFT, color, -1, cv2.LINE_AA, _SHIFT)
+        cv2.circle(out, centre, dot_r << _SHIFT, outline, 1, cv2.LINE_AA, _SHIFT)
+
+    camera_uv = None
+    if camera_position_base is not None:
+        camera_uv = _draw_camera(out, grid, camera_position_base, T_cam_base, intrinsics, s=s, style=style)
+
+    label_boxes: dict[int, tuple[int, int, int, int]] = {}
+    if labels:
+        taken: list[tuple[int, int, int, int]] = []
+        if style.legend and nz > 1:
+            taken.append(_draw_legend(out, grid, style, s=s, visited=bool(visited), camera=camera_uv is not None))
+        # Other vertices' dots are obstacles too: a label must not hide a vertex.
+        dots = {
+            i: tuple(int(c) for c in (*(projection.uv[i] - dot_r - 1), *(projection.uv[i] + dot_r + 2)))
+            for i in visible
+        }
+        pad = max(1, int(round(2 * s)))
+        gap = dot_r + max(1, int(round(s)))
+        layer = out.copy()
+        texts = []
+        # Nearest first: near vertices are the most spread out and the likeliest picks.
+        for i in sorted(visible, key=lambda i: projection.depth[i]):
+            vertex = grid.vertices[i]
+            (tw, th), base = cv2.getTextSize(vertex.label, _FONT, font_scale, text_t)
+            obstacles = taken + [d for j, d in dots.items() if j != i]
+            box = _place_label(projection.uv[i], (tw + 2 * pad, th + base + 2 * pad), gap, obstacles, (w_img, h_img))
+            taken.append(box)
+            label_boxes[i] = box
+            cv2.rectangle(layer, box[:2], (box[2] - 1, box[3] - 1), outline, -1)
+            texts.append((vertex.label, (box[0] + pad, box[3] - pad - base), box, _level_color(style, grid, vertex.index[2])))
+        # Dark, semi-opaque boxes: the level-coloured text reads on any scene, and the scene
+        # stays faintly visible beneath.
+        out = cv2.addWeighted(layer, style.label_alpha, out, 1.0 - style.label_alpha, 0.0)
+        for text, org, box, color in texts:
+            cv2.rectangle(out, box[:2], (box[2] - 1, box[3] - 1), color, 1)
+            _put_text(out, text, org, font_scale, text_t, color)
+    return out, label_boxes, camera_uv
+
+
+def _draw_camera(
+    out: np.ndarray,
+    grid: Grid,
+    camera_position_base: np.ndarray,
+    T_cam_base: np.ndarray,
+    intrinsics: Intrinsics,
+    *,
+    s: float,
+    style: OverlayStyle,
+) -> np.ndarray | None:
+    """Crosshair at the camera's footprint on the grid floor; the camera itself is never in its image."""
+    p = np.asarray(camera_position_base, dtype=float).reshape(3).copy()
+    p[2] = float(grid.heights_base[0])
+    p_cam = T_cam_base[:3, :3] @ p + T_cam_base[:3, 3]
+    if p_cam[2] <= NEAR_M:
+        return None
+    uv = project_camera_points(p_cam[None], intrinsics)[0]
+    if np.isnan(uv).any() or not (0 <= uv[0] < intrinsics.width and 0 <= uv[1] < intrinsics.height):
+        return None
+    r = max(6, int(round(8 * s)))
+    t = max(1, int(round(1.5 * s)))
+    for color, thick in ((style.outline_color, t + 2), ((255, 255, 255), t)):
+        cv2.circle(out, _fixed(uv), r << _SHIFT, color, thick, cv2.LINE_AA, _SHIFT)
+        for d in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            a = uv + np.array(d) * (r * 0.4)
+            b = uv + np.array(d) * (r * 1.6)
+            cv2.line(out, _fixed(a), _fixed(b), color, thick, cv2.LINE_AA, _SHIFT)
+    return uv
+
+
+def _draw_legend(
+    out: np.ndarray, grid: Grid, style: OverlayStyle, *, s: float, visited: bool, camera: bool
+) -> tuple[int, int, int, int]:
+    """Level colours with their heights in the top-left corner; returns the panel's box."""
+    font_scale = style.font_scale * s
+    text_t = max(1, int(round(s)))
+    pad = max(2, int(round(4 * s)))
+    rows = [(f"z={k}: {h:.1f} m", _level_color(style, grid, k)) for k, h in enumerate(grid.heights_base)]
+    rows = rows[::-1]  # highest level on top, as in the world
+    if visited:
+        rows.append(("o visited", (255, 255, 255)))
+    if camera:
+        rows.append(("+ camera", (255, 255, 255)))
+    sizes = [cv2.getTextSize(text, _FONT, font_scale, text_t) for text, _ in rows]
+    line_h = max(th + base for (_, th), base in sizes) + pad
+    width = max(tw for (tw, _), _ in sizes) + 3 * pad + line_h
+    height = line_h * len(rows) + pad
+    x0, y0 = pad, pad
+    roi = out[y0 : y0 + height, x0 : x0 + width]
+    roi[:] = (0.35 * roi).astype(np.uint8)  # darkened panel: light text reads on any scene
+    for k, ((text, color), ((_, th), base)) in enumerate(zip(rows, sizes)):
+        top = y0 + pad + k * line_h
+        sw = line_h - pad
+        cv2.rectangle(out, (x0 + pad, top), (x0 + pad + sw, top + sw), color, -1)
+        _put_text(out, text, (x0 + 2 * pad + sw, top + sw - max(0, (sw - th) // 2)), font_scale, text_t, color)
+    return x0, y0, x0 + width, y0 + height

@@ -1,0 +1,35 @@
+"""ArUco detection: each marker's own pose against the simulator, and what masking hides."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from marker_views import SCENES, VIEWS, mask_markers, pose_error
+
+from apvlm.core.geometry import invert_transform
+from apvlm.perception.detection import detect_markers
+
+
+@pytest.mark.parametrize("scene", SCENES)
+@pytest.mark.parametrize("view", ["home", *VIEWS])
+def test_each_marker_pose_matches_the_simulator(worlds, scene: str, view: str) -> None:
+    world = worlds[scene]
+    obs = world.observe(depth=False) if view == "home" else world.render_view(VIEWS[view])
+    layout = world.markers
+    detections = detect_markers(obs.rgb, layout, obs.intrinsics)
+    assert len(detections) >= 3
+    T_cam_base_true = invert_transform(obs.T_base_cam)
+    # Each marker seen at least 30 px wide and not grazing, alone: within 10 mm and 2 degrees.
+    # (Smaller, farther markers drift in depth: 23 mm at 26 px, 1 m away; fusion fixes that.)
+    well_seen = [d for d in detections if d.view_angle < np.deg2rad(60.0) and d.side_px >= 30.0]
+    assert well_seen
+    for d in well_seen:
+        T_true = T_cam_base_true @ layout.by_id(d.id).T_base_marker
+        dt, dr = pose_error(d.T_cam_marker, T_true)
+        assert dt <= 0.010 and dr <= 2.0, (d.id, dt, dr)
+
+
+def test_masked_image_has_no_marker(world) -> None:
+    obs = world.observe(depth=False)
+    rgb = mask_markers(obs.rgb, world, obs.T_base_cam, keep=set())
+    assert detect_markers(rgb, world.markers, obs.intrinsics) == []
