@@ -9,7 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from apvlm.cli.overlay import IntrinsicsError, NoMarkerError, add_overlay_parser, load_intrinsics, overlay_command
+from apvlm.cli.errors import IntrinsicsError, NoMarkerError
+from apvlm.cli.overlay import add_overlay_parser, load_intrinsics, overlay_command
 from apvlm.core.scene import packaged_scenes
 from apvlm.perception.grid import grid_spec
 from apvlm.perception.observer import EnhancedObserver

@@ -9,7 +9,8 @@ from pathlib import Path
 import pytest
 
 from apvlm.app.run import RunOptions, run_one
-from apvlm.viewer.rerun_export import RerunExportError, write_rerun_recording
+from apvlm.viewer.errors import RerunExportError
+from apvlm.viewer.rerun_export import write_rerun_recording
 
 rr = pytest.importorskip("rerun", reason="rerun recordings need the optional extra: pip install 'apvlm[rerun]'")
 

@@ -11,7 +11,8 @@ import pytest
 
 from apvlm.episode.loop import AgentConfig
 from apvlm.app.run import RunOptions, run_one
-from apvlm.viewer.video import EpisodeVideo, VideoError, encoder_available, motion_frame_count, render_episode_video
+from apvlm.viewer.errors import VideoError
+from apvlm.viewer.video import EpisodeVideo, encoder_available, motion_frame_count, render_episode_video
 
 iio = pytest.importorskip("imageio.v3", reason="videos need the optional extra: pip install 'apvlm[video]'")
 

@@ -20,25 +20,13 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from apvlm.cli.errors import ImageError, IntrinsicsError, NoMarkerError
 from apvlm.perception.camera import Intrinsics
-from apvlm.core.errors import ApvlmError
 from apvlm.perception.grid import grid_spec
 from apvlm.perception.marker_layout import load_layout
 from apvlm.perception.observer import EnhancedObserver
 
-__all__ = ["IntrinsicsError", "ImageError", "NoMarkerError", "load_intrinsics", "add_overlay_parser", "overlay_command"]
-
-
-class IntrinsicsError(ApvlmError):
-    """An intrinsics file is missing or invalid; the message names the file and the field."""
-
-
-class ImageError(ApvlmError):
-    """An image cannot be read or written."""
-
-
-class NoMarkerError(ApvlmError):
-    """No marker of the layout was found in the image."""
+__all__ = ["load_intrinsics", "add_overlay_parser", "overlay_command"]
 
 
 def _matrix(value: object, path: Path, name: str) -> np.ndarray:

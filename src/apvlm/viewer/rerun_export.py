@@ -24,15 +24,11 @@ from typing import Any
 
 import numpy as np
 
-from apvlm.core.errors import ApvlmError
+from apvlm.viewer.errors import RerunExportError
 
-__all__ = ["RerunExportError", "write_rerun_recording", "RRD_NAME"]
+__all__ = ["write_rerun_recording", "RRD_NAME"]
 
 RRD_NAME = "episode.rrd"
-
-
-class RerunExportError(ApvlmError):
-    """A recording cannot be written (rerun-sdk missing, unreadable episode)."""
 
 
 def _rerun():

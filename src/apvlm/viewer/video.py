@@ -28,16 +28,12 @@ from typing import Any
 import cv2
 import numpy as np
 
-from apvlm.core.errors import ApvlmError
+from apvlm.viewer.errors import VideoError
 
-__all__ = ["VideoError", "EpisodeVideo", "VideoResult", "render_episode_video", "encoder_available",
+__all__ = ["EpisodeVideo", "VideoResult", "render_episode_video", "encoder_available",
            "motion_frame_count", "caption", "VIDEO_NAME"]
 
 VIDEO_NAME = "episode.mp4"
-
-
-class VideoError(ApvlmError):
-    """A video cannot be written (no imageio, unreadable episode, frames of different sizes)."""
 
 
 def _imageio():

@@ -18,7 +18,8 @@ from typing import Any
 import anthropic
 
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply, TextPart
-from apvlm.vlm.provider_errors import MalformedResponseError, classify_sdk_error, preflight_model
+from apvlm.vlm.errors import MalformedResponseError
+from apvlm.vlm.provider_errors import classify_sdk_error, preflight_model
 from apvlm.vlm.retry import Failure
 
 __all__ = ["AnthropicTransport", "to_anthropic_messages", "DEFAULT_MAX_TOKENS"]

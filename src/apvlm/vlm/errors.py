@@ -1,10 +1,11 @@
 """The exceptions the VLM layer raises on purpose.
 
-Only configuration problems raise: an unknown backend, a missing key, a model the provider does
-not know (found by :meth:`VLMClient.preflight`), an unknown prompt template, a replay log that
-no longer matches the run. Everything that happens during a call (network, HTTP status, bad
-replies, budget) is returned as data in a :class:`~apvlm.vlm.call_record.CallRecord` instead.
-Messages are one line and never contain an API key.
+Only configuration problems reach the caller: an unknown backend, a missing key, a model the
+provider does not know (found by :meth:`VLMClient.preflight`), an unknown prompt template, a
+replay log that no longer matches the run. Everything that happens during a call (network, HTTP
+status, bad replies, budget) is returned as data in a :class:`~apvlm.vlm.call_record.CallRecord`
+instead; a transport that meets such a problem raises a :class:`TransportError`, which its own
+``classify`` turns into that data. Messages are one line and never contain an API key.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ __all__ = [
     "RequestError",
     "ReplayMismatchError",
     "PriceTableError",
+    "TransportError",
+    "MalformedResponseError",
+    "EndOfInput",
 ]
 
 
@@ -58,3 +62,15 @@ class ReplayMismatchError(VlmConfigError):
 
 class PriceTableError(VlmConfigError):
     """A price table file cannot be read or has a bad entry."""
+
+
+class TransportError(VlmError):
+    """Raised inside a transport's request and classified into a failed call; never leaves the client."""
+
+
+class MalformedResponseError(TransportError):
+    """A 200 response whose body is not the expected shape (no choices, no content)."""
+
+
+class EndOfInput(TransportError):
+    """The human backend's input stream closed before a reply."""

@@ -18,15 +18,12 @@ from typing import Any, TextIO
 
 from apvlm.vlm.call_record import Outcome
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply
+from apvlm.vlm.errors import EndOfInput
 from apvlm.vlm.retry import Failure
 
-__all__ = ["HumanTransport", "EndOfInput", "shorthand_to_json"]
+__all__ = ["HumanTransport", "shorthand_to_json"]
 
 _JSON_START = re.compile(r"^\s*[{\[]")
-
-
-class EndOfInput(Exception):
-    """The input stream closed before a reply."""
 
 
 def shorthand_to_json(line: str, schema: dict) -> str:

@@ -11,14 +11,11 @@ import json
 from types import ModuleType
 
 from apvlm.vlm.call_record import Outcome
+from apvlm.vlm.errors import MalformedResponseError, PreflightError
 from apvlm.vlm.redaction import scrub
 from apvlm.vlm.retry import Failure, parse_retry_after
 
-__all__ = ["MalformedResponseError", "classify_sdk_error"]
-
-
-class MalformedResponseError(Exception):
-    """A 200 response whose body is not the expected shape (no choices, no content)."""
+__all__ = ["classify_sdk_error", "preflight_model"]
 
 
 def classify_sdk_error(exc: Exception, sdk: ModuleType, *, secrets: tuple[str, ...]) -> Failure:
@@ -83,8 +80,6 @@ def preflight_model(client: object, sdk: ModuleType, *, model: str, base_url: st
     Raises:
         PreflightError: Unknown model, rejected key, or unreachable server, in one line.
     """
-    from apvlm.vlm.errors import PreflightError
-
     try:
         client.models.retrieve(model, timeout=timeout_s)
     except sdk.NotFoundError:
