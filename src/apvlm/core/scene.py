@@ -22,7 +22,7 @@ import re
 import tomllib
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -40,10 +40,12 @@ __all__ = [
     "packaged_scenes",
 ]
 
-CONTAINER_KINDS = ("mug", "cup", "tin", "bowl")
-CONTENT_KINDS = ("ball", "strawberry", "lego", "cube")
-DISTRACTOR_KINDS = ("box", "cylinder")
-OBJECT_KINDS = CONTAINER_KINDS + CONTENT_KINDS + DISTRACTOR_KINDS
+ContainerKind = Literal["mug", "cup", "tin", "bowl"]
+ContentKind = Literal["ball", "strawberry", "lego", "cube"]
+DistractorKind = Literal["box", "cylinder"]
+ObjectKind = Literal[ContainerKind, ContentKind, DistractorKind]
+CONTAINER_KINDS: tuple[str, ...] = get_args(ContainerKind)
+OBJECT_KINDS: tuple[str, ...] = get_args(ObjectKind)
 
 # Size keys each kind takes, with defaults [m].
 SIZE_DEFAULTS: dict[str, dict[str, float]] = {
@@ -70,7 +72,7 @@ class SceneObject(_Strict):
     """One object on the table (see DESIGN.md for the fields)."""
 
     name: str = Field(min_length=1)
-    kind: Literal[OBJECT_KINDS]  # type: ignore[valid-type]
+    kind: ObjectKind
     pos: _Vec3 = (0.0, 0.0, 0.0)
     euler_deg: _Vec3 = (0.0, 0.0, 0.0)
     size: dict[str, float] = Field(default_factory=dict)

@@ -94,17 +94,24 @@ def _place_label(
             (u + gap + far // 2, v - h // 2),  # right
             (u - gap - w - far // 2, v - h // 2),  # left
         ]
-    best, best_cost = None, None
+    scored = []
     for k, (x0, y0) in enumerate(candidates):
         box = (x0, y0, x0 + w, y0 + h)
         outside = (max(0, -x0) + max(0, box[2] - image_wh[0])) * h + (max(0, -y0) + max(0, box[3] - image_wh[1])) * w
-        cost = (sum(_overlap(box, t) for t in taken) + 2 * outside, k)
-        if best_cost is None or cost < best_cost:
-            best, best_cost = box, cost
-    return best
+        # k breaks ties: the earlier (nearer) candidate wins.
+        scored.append(((sum(_overlap(box, t) for t in taken) + 2 * outside, k), box))
+    return min(scored)[1]
 
 
-def _put_text(image: np.ndarray, text: str, org: tuple[int, int], scale: float, thickness: int, color) -> None:
+def _dot_box(uv: np.ndarray, radius: int) -> tuple[int, int, int, int]:
+    """Box (x0, y0, x1, y1) [px] around a vertex dot of ``radius`` at ``uv``, with a pixel to spare."""
+    lo, hi = uv - radius - 1, uv + radius + 2
+    return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
+
+
+def _put_text(
+    image: np.ndarray, text: str, org: tuple[int, int], scale: float, thickness: int, color: tuple[int, int, int]
+) -> None:
     cv2.putText(image, text, org, _FONT, scale, color, thickness, cv2.LINE_AA)
 
 
@@ -191,10 +198,7 @@ def draw_grid(
         if style.legend and nz > 1:
             taken.append(_draw_legend(out, grid, style, s=s, visited=bool(visited), camera=camera_uv is not None))
         # Other vertices' dots are obstacles too: a label must not hide a vertex.
-        dots = {
-            i: tuple(int(c) for c in (*(projection.uv[i] - dot_r - 1), *(projection.uv[i] + dot_r + 2)))
-            for i in visible
-        }
+        dots = {i: _dot_box(projection.uv[i], dot_r) for i in visible}
         pad = max(1, int(round(2 * s)))
         gap = dot_r + max(1, int(round(s)))
         layer = out.copy()

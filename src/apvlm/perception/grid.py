@@ -222,12 +222,10 @@ class Grid:
         match = _LABEL_RE.match(text.strip())
         if match is None:
             raise GridError(f"{text!r} is not a vertex label like '(x; y)' or '(x; y; z)'")
-        x, y, z = (int(g) if g is not None else None for g in match.groups())
-        if z is None:
-            if self.shape[2] > 1:
-                raise GridError(f"{text!r} names no level; this grid's labels are '(x; y; z)'")
-            z = 0
-        return self.vertex(x, y, z)
+        x, y, z = match.groups()  # x and y always match; z is None without a level
+        if z is None and self.shape[2] > 1:
+            raise GridError(f"{text!r} names no level; this grid's labels are '(x; y; z)'")
+        return self.vertex(int(x), int(y), int(z) if z is not None else 0)
 
     def edges(self) -> np.ndarray:
         """(E, 2) vertex id pairs of the grid lines: neighbours along x, y, and z."""

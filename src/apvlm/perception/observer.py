@@ -172,6 +172,7 @@ class EnhancedObserver:
             prior_tolerance_deg=self.prior_tolerance_deg,
             prior_sigma=self.kinematics_sigma,
         )
+        T_cam_base: np.ndarray | None
         if estimate is not None:
             T_cam_base, source = estimate.T_cam_base, "markers"
             note = f"markers {list(estimate.inlier_ids)} fused, {estimate.rms_px:.2f} px rms"

@@ -16,6 +16,7 @@ import json
 from typing import Any
 
 import anthropic
+from anthropic.types import ContentBlockParam, MessageParam
 
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply, TextPart
 from apvlm.vlm.errors import MalformedResponseError
@@ -30,14 +31,14 @@ DEFAULT_MAX_TOKENS = 1024
 _TOOL = "reply"
 
 
-def to_anthropic_messages(conversation: Conversation) -> list[dict[str, Any]]:
+def to_anthropic_messages(conversation: Conversation) -> list[MessageParam]:
     """Translate a conversation into messages-API ``messages``."""
-    messages: list[dict[str, Any]] = []
+    messages: list[MessageParam] = []
     for turn in conversation:
         if turn.role == "assistant":
             messages.append({"role": "assistant", "content": turn.text or "{}"})
             continue
-        content: list[dict[str, Any]] = []
+        content: list[ContentBlockParam] = []
         for part in turn.parts:
             if isinstance(part, TextPart):
                 content.append({"type": "text", "text": part.text})
@@ -76,7 +77,7 @@ class AnthropicTransport:
         self.model = model
         self.base_url = base_url
         self.structured = structured
-        self.secrets = (api_key,)
+        self.secrets: tuple[str, ...] = (api_key,)
         self._client = anthropic.Anthropic(api_key=api_key, base_url=base_url, max_retries=0)
 
     def send(

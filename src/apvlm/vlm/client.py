@@ -170,7 +170,7 @@ class VLMClient:
         text = request.template.render(variables)
         parts: list[TextPart | ImagePart] = [TextPart(text)]
         hashes = []
-        for number, item in enumerate(request.images, start=1):
+        for number, item in enumerate(request.image_inputs, start=1):
             try:
                 hashes.append(image_sha256(item.source))
             except OSError as exc:

@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal, Protocol
 
-from apvlm.vlm.image import EncodedImage
+from apvlm.vlm.image import Detail, EncodedImage
 from apvlm.vlm.retry import Failure
 
 __all__ = ["TextPart", "ImagePart", "Turn", "Conversation", "RawReply", "Transport"]
@@ -28,7 +28,7 @@ class ImagePart:
     """An encoded image in a turn, with OpenAI's detail level."""
 
     image: EncodedImage
-    detail: str = "auto"
+    detail: Detail = "auto"
 
 
 @dataclass(frozen=True)

@@ -127,12 +127,12 @@ def make_client(
         raise VlmConfigError("max_retries and max_retry_time_s must be >= 0, timeout_s > 0")
 
     if provider == "human":
-        transport = HumanTransport(
+        human = HumanTransport(
             stdin=stdin if stdin is not None else sys.stdin,
             stdout=stdout if stdout is not None else sys.stdout,
             image_dir=image_dir,
         )
-        return VLMClient(transport, **common)
+        return VLMClient(human, **common)
     if provider == "replay":
         if not model:
             raise UnknownBackendError(
@@ -145,16 +145,18 @@ def make_client(
             raise UnknownBackendError(f"spec {spec!r} needs a model: {provider}:MODEL")
         model = DEFAULT_OPENAI_MODEL
 
+    key: str | None
+    key_var: str | None
     # The SDKs take seconds to import; load only the one in use.
     if provider == "anthropic":
         from apvlm.vlm.anthropic_backend import AnthropicTransport
 
         key = _key(env, "ANTHROPIC_API_KEY", spec)
         url = base_url or env.get("ANTHROPIC_BASE_URL") or ANTHROPIC_URL
-        transport = AnthropicTransport(
+        anthropic = AnthropicTransport(
             model=model, base_url=url, api_key=key, structured=structured_output
         )
-        return VLMClient(transport, **common)
+        return VLMClient(anthropic, **common)
 
     if provider == "openai":
         key, key_var = _key(env, "OPENAI_API_KEY", spec), "OPENAI_API_KEY"

@@ -20,7 +20,13 @@ import numpy as np
 
 from apvlm.vlm.errors import RequestError
 
-__all__ = ["ImageEncoding", "EncodedImage", "encode_image", "image_sha256", "load_rgb"]
+__all__ = ["Detail", "MediaType", "ImageEncoding", "EncodedImage", "encode_image", "image_sha256", "load_rgb"]
+
+Detail = Literal["auto", "low", "high"]
+"""OpenAI's image ``detail`` levels."""
+
+MediaType = Literal["image/jpeg", "image/png"]
+"""The MIME types images are encoded as."""
 
 
 @dataclass(frozen=True)
@@ -38,7 +44,7 @@ class ImageEncoding:
     max_side: int = 1024
     format: Literal["jpeg", "png"] = "jpeg"
     quality: int = 85
-    detail: Literal["auto", "low", "high"] = "auto"
+    detail: Detail = "auto"
 
     def __post_init__(self) -> None:
         if self.max_side < 16:
@@ -51,7 +57,7 @@ class ImageEncoding:
             raise RequestError(f"detail must be 'auto', 'low' or 'high', got {self.detail!r}")
 
     @property
-    def media_type(self) -> str:
+    def media_type(self) -> MediaType:
         """The MIME type of encoded images."""
         return "image/jpeg" if self.format == "jpeg" else "image/png"
 
@@ -68,7 +74,7 @@ class EncodedImage:
     """
 
     data: bytes
-    media_type: str
+    media_type: MediaType
     width: int
     height: int
 

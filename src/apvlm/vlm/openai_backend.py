@@ -12,6 +12,7 @@ import json
 from typing import Any
 
 import openai
+from openai.types.chat import ChatCompletionContentPartParam, ChatCompletionMessageParam
 
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply, TextPart
 from apvlm.vlm.errors import MalformedResponseError
@@ -23,14 +24,14 @@ __all__ = ["OpenAITransport", "to_openai_messages"]
 _KNOWN = {"temperature", "top_p", "seed", "max_tokens"}
 
 
-def to_openai_messages(conversation: Conversation) -> list[dict[str, Any]]:
+def to_openai_messages(conversation: Conversation) -> list[ChatCompletionMessageParam]:
     """Translate a conversation into chat-completions ``messages``."""
-    messages: list[dict[str, Any]] = []
+    messages: list[ChatCompletionMessageParam] = []
     for turn in conversation:
         if turn.role == "assistant":
             messages.append({"role": "assistant", "content": turn.text})
             continue
-        content: list[dict[str, Any]] = []
+        content: list[ChatCompletionContentPartParam] = []
         for part in turn.parts:
             if isinstance(part, TextPart):
                 content.append({"type": "text", "text": part.text})
@@ -79,7 +80,7 @@ class OpenAITransport:
         self.key_var = key_var
         self.structured = structured
         self.max_tokens_field = max_tokens_field
-        self.secrets = (api_key,) if api_key else ()
+        self.secrets: tuple[str, ...] = (api_key,) if api_key else ()
         # The SDK insists on a key; servers that need none ignore the placeholder.
         self._client = openai.OpenAI(
             api_key=api_key or "no-key", base_url=base_url, max_retries=0

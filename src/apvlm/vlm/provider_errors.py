@@ -9,11 +9,16 @@ from __future__ import annotations
 
 import json
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 from apvlm.vlm.call_record import Outcome
 from apvlm.vlm.errors import MalformedResponseError, PreflightError
 from apvlm.vlm.redaction import scrub
 from apvlm.vlm.retry import Failure, parse_retry_after
+
+if TYPE_CHECKING:  # each backend imports only its own SDK (they take seconds to import)
+    import anthropic
+    import openai
 
 __all__ = ["classify_sdk_error", "preflight_model"]
 
@@ -64,7 +69,7 @@ def classify_sdk_error(exc: Exception, sdk: ModuleType, *, secrets: tuple[str, .
     return Failure(Outcome.INTERNAL_ERROR, msg(f"{type(exc).__name__}: {exc}"))
 
 
-def preflight_model(client: object, sdk: ModuleType, *, model: str, base_url: str, key_var: str | None,
+def preflight_model(client: openai.OpenAI | anthropic.Anthropic, sdk: ModuleType, *, model: str, base_url: str, key_var: str | None,
                     secrets: tuple[str, ...], timeout_s: float) -> None:
     """Retrieve ``model`` once through an SDK client (``GET .../models/{model}``).
 

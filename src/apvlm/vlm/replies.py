@@ -323,4 +323,6 @@ def _one_call_model(
     action = _policy_model(target, rotations, vertices, bounds, rotation_deg)
     field = Field(description="Next viewpoint when not answerable; null when answerable.")
     name = "OneCall" + action.__name__.removeprefix("Policy")
-    return create_model(name, __base__=_OneCallBase, action=(action | None, field))
+    # A field dict, as in _policy_model: the annotation is a union built at run time.
+    fields: dict[str, Any] = {"action": (action | None, field)}
+    return create_model(name, __base__=_OneCallBase, **fields)

@@ -96,7 +96,7 @@ class Request:
     images: Sequence[ImageLike] = ()
     _: KW_ONLY
     reply_model: type[BaseModel] = AnalyzerReply
-    params: Mapping[str, Any] | None = None
+    params: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         template = self.prompt if isinstance(self.prompt, Prompt) else load_prompt(self.prompt)
@@ -119,6 +119,11 @@ class Request:
         assert isinstance(self.prompt, Prompt)
         return self.prompt
 
+    @property
+    def image_inputs(self) -> tuple[ImageInput, ...]:
+        """The images, each as the :class:`ImageInput` it was checked into when the request was built."""
+        return tuple(_as_image(i) for i in self.images)
+
 
 def _as_image(item: ImageLike) -> ImageInput:
     if isinstance(item, ImageInput):
@@ -127,4 +132,6 @@ def _as_image(item: ImageLike) -> ImageInput:
         if len(item) != 2 or not isinstance(item[1], str):
             raise RequestError("an image pair is (image, caption)")
         return ImageInput(item[0], item[1])
+    if isinstance(item, str | os.PathLike):
+        return ImageInput(Path(item))
     return ImageInput(item)
