@@ -8,6 +8,7 @@ extrinsic xyz (about the fixed base axes, x first), the convention of the scene 
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 
 __all__ = [
     "euler_xyz_to_matrix",
@@ -43,13 +44,13 @@ def rot_z(angle: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def euler_xyz_to_matrix(angles: np.ndarray | list[float]) -> np.ndarray:
+def euler_xyz_to_matrix(angles: npt.ArrayLike) -> np.ndarray:
     """Extrinsic xyz Euler angles [rad] (rotate about base x, then base y, then base z)."""
-    ax, ay, az = (float(a) for a in angles)
+    ax, ay, az = (float(a) for a in np.asarray(angles, dtype=float))
     return rot_z(az) @ rot_y(ay) @ rot_x(ax)
 
 
-def quat_to_matrix(quat_wxyz: np.ndarray | list[float]) -> np.ndarray:
+def quat_to_matrix(quat_wxyz: npt.ArrayLike) -> np.ndarray:
     """Rotation matrix (3, 3) of a unit quaternion given as wxyz."""
     w, x, y, z = np.asarray(quat_wxyz, dtype=float) / np.linalg.norm(quat_wxyz)
     return np.array(
@@ -82,7 +83,7 @@ def matrix_to_quat(R: np.ndarray) -> np.ndarray:
     return quat if quat[0] >= 0.0 else -quat
 
 
-def make_transform(R: np.ndarray, t: np.ndarray | list[float]) -> np.ndarray:
+def make_transform(R: np.ndarray, t: npt.ArrayLike) -> np.ndarray:
     """Homogeneous transform (4, 4) from a rotation (3, 3) and a translation (3,)."""
     T = np.eye(4)
     T[:3, :3] = R
