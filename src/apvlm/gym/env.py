@@ -36,7 +36,7 @@ from apvlm.episode.actions import action_space as action_space_named
 from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.episode.metrics import episode_metrics
 from apvlm.gym.spaces import ActionMapping
-from apvlm.perception.overlay import EnhancedObserver
+from apvlm.perception.observer import EnhancedObserver
 from apvlm.records.episode import write_episode
 from apvlm.vlm.replies import AnalyzerReply
 
