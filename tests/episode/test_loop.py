@@ -6,6 +6,7 @@ import pytest
 from apvlm.episode.loop import AgentConfig, run_episode
 from apvlm.records.episode import without_timing
 from apvlm.app.run import RunOptions, episode_client, run_one
+from apvlm.methods.registry import method
 from apvlm.core.scene import load_scene
 from apvlm.world.sim.world import SimWorld
 
@@ -15,7 +16,7 @@ PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup",
 def _episode(scene, robot="panda", space="3Dx", vlm="oracle", seed=0, **config):
     with SimWorld(load_scene(scene), robot, seed=seed) as world:
         cfg = AgentConfig(action_space=space, **config)
-        client = episode_client(vlm, world, cfg, seed=seed)
+        client = episode_client(vlm, world, method(space), seed=seed)
         episode = run_episode(world, client, cfg)
         client.transport.close()
         return episode
@@ -77,11 +78,11 @@ def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
     def load(path):
         return without_timing(json.loads(path.read_text()))
 
-    options = dict(scene="golfball_mug", robot="panda", seed=4, agent=AgentConfig(action_space="3DD"))
-    _, first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options))
-    _, second = run_one(RunOptions(vlm="oracle", out=tmp_path / "b", **options))
+    options = dict(scene="golfball_mug", robot="panda", seed=4, method="3DD")
+    first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options)).record
+    second = run_one(RunOptions(vlm="oracle", out=tmp_path / "b", **options)).record
     assert load(first) == load(second)
-    _, replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options))
+    replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options)).record
     a, c = load(first), load(replayed)
     # a replay differs only in naming its backend and in marking its calls replayed (no request sent)
     assert c.pop("vlm").startswith("replay:") and a.pop("vlm") == "oracle"

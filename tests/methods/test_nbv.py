@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from apvlm.episode.loop import AgentConfig
-from apvlm.methods.baselines import baseline_client, run_method
+from apvlm.methods.registry import method
 from apvlm.methods.nbv import NBVConfig, NextBestView, region_of_interest, run_nbv
 from apvlm.methods.voxels import FREE, OCCUPIED, UNKNOWN
 from apvlm.records.episode import write_episode
@@ -83,7 +83,7 @@ def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
 
 def _first_view(world):
     world.go_home()
-    episode = run_nbv(world, baseline_client("NBV", "oracle", world), NBVConfig())
+    episode = run_nbv(world, method("NBV").ground_truth_client("oracle", world), NBVConfig())
     moved = [s for s in episode.steps if s.action is not None]
     assert moved, [s.attempts for s in episode.steps]
     return episode, moved[0]
@@ -112,8 +112,9 @@ def test_the_planner_looks_from_the_open_side(side, far_wall, near_wall):
 
 def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
     far_wall.go_home()
-    episode = run_method("NBV", far_wall, baseline_client("NBV", "oracle", far_wall), AgentConfig())
-    assert episode.config.action_space == "NBV"
+    nbv = method("NBV")
+    episode = nbv.run(far_wall, nbv.ground_truth_client("oracle", far_wall), AgentConfig())
+    assert episode.method == "NBV"
     expected = {"tlp", "pe", "oe_deg", "oracle_hit", "iterations", "moves", "vlm_calls", "tokens_in", "tokens_out",
                 "cost_usd", "unpriced_calls", "cache_hits", "duration_s"}
     assert set(episode.metrics) == expected
@@ -127,7 +128,8 @@ def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
 
 def test_it_stops_when_no_view_gains_enough(far_wall):
     far_wall.go_home()
-    episode = run_nbv(far_wall, baseline_client("NBV", "oracle", far_wall), NBVConfig(min_gain_fraction=1.0))
+    oracle = method("NBV").ground_truth_client("oracle", far_wall)
+    episode = run_nbv(far_wall, oracle, NBVConfig(min_gain_fraction=1.0))
     assert episode.termination == "no_gain" and len(episode.steps) == 1
     assert episode.metrics["tlp"] == 0.0 and np.allclose(far_wall.T_base_cam, far_wall.T_base_home, atol=1e-3)
 

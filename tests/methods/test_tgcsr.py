@@ -7,7 +7,7 @@ import pytest
 from fake_servers import FAKE_KEY, FakeOpenAI, chat_reply
 
 from apvlm.episode.loop import AgentConfig
-from apvlm.methods.baselines import BASELINES, baseline_client, run_method
+from apvlm.methods.registry import REGISTRY, method
 from apvlm.methods.tgcsr import TGCSRConfig, fixed_views, run_tgcsr, scene_centre
 from apvlm.core.errors import ConfigError
 from apvlm.records.episode import write_episode
@@ -73,7 +73,8 @@ def test_the_five_cameras_are_where_the_paper_puts_them(world_factory):
 
 def _oracle(world, **kw):
     world.go_home()
-    return run_method("TGCSR", world, baseline_client("TGCSR", "oracle", world), AgentConfig(), **kw)
+    tgcsr = method("TGCSR")
+    return tgcsr.run(world, tgcsr.ground_truth_client("oracle", world), AgentConfig(), **kw)
 
 
 def test_oracle_fails_the_strawberry_scene(world_factory):
@@ -86,7 +87,7 @@ def test_oracle_fails_the_strawberry_scene(world_factory):
     # a description, four question / answer rounds, a final answer
     assert m["vlm_calls"] == 1 + 4 * 2 + 1 and m["llm_calls"] == 5 and m["views_used"] == 5
     assert m["cost_usd"] == 0.0
-    assert episode.config.action_space == "TGCSR"
+    assert episode.method == "TGCSR"
 
 
 def test_oracle_answers_when_a_fixed_view_shows_the_target(ball_world, tmp_path):
@@ -152,8 +153,8 @@ def test_loop_through_real_clients(ball_world):
     assert episode.metrics["vlm_calls"] == 5 and episode.metrics["llm_calls"] == 3
 
 
-def test_unknown_baseline_is_a_config_error(ball_world):
-    assert BASELINES == ("TGCSR", "NBV")
+def test_unknown_baseline_is_a_config_error():
+    assert REGISTRY.names_of("baseline") == ("TGCSR", "NBV")
     with pytest.raises(ConfigError, match="TGCSR NBV"):
-        run_method("TGCS", ball_world, None, AgentConfig())
-    assert baseline_client("TGCSR", "openai:gpt-4o", ball_world) is None
+        method("TGCS")
+    assert REGISTRY.ground_truth("openai:gpt-4o") is None  # a model's spec: no ground-truth client

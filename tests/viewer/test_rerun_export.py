@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
@@ -17,7 +16,7 @@ rr = pytest.importorskip("rerun", reason="rerun recordings need the optional ext
 @pytest.fixture(scope="module")
 def episode(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("episode")
-    run_one(RunOptions(scene="mug_inclined", vlm="oracle", seed=2, out=out), out=io.StringIO())
+    run_one(RunOptions(scene="mug_inclined", vlm="oracle", seed=2, out=out))
     return out
 
 

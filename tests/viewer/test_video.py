@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 from pathlib import Path
 
@@ -20,8 +19,8 @@ iio = pytest.importorskip("imageio.v3", reason="videos need the optional extra: 
 def episode(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("episode")
     # random wanders for its three iterations, so there are two motions and two overlays.
-    run_one(RunOptions(scene="mug_inclined", vlm="random", seed=1, out=out,
-                       agent=AgentConfig(action_space="3DD", max_iterations=3)), out=io.StringIO())
+    run_one(RunOptions(scene="mug_inclined", method="3DD", vlm="random", seed=1, out=out,
+                       agent=AgentConfig(max_iterations=3)))
     return out
 
 

@@ -8,7 +8,6 @@ set-up installs it); ``APVLM_NO_BROWSER=1`` skips them instead, for machines tha
 
 from __future__ import annotations
 
-import io
 import json
 import os
 import re
@@ -76,8 +75,8 @@ def sweep(tmp_path_factory) -> Path:
     lines = []
     for scene, space, vlm, seed, iters in JOBS:
         key = f"{scene}__panda__{space}__{vlm}__two-call__s{seed}"
-        _, path = run_one(RunOptions(scene=scene, vlm=vlm, seed=seed, out=out / "episodes" / key,
-                                     agent=AgentConfig(action_space=space, max_iterations=iters)), out=io.StringIO())
+        path = run_one(RunOptions(scene=scene, method=space, vlm=vlm, seed=seed, out=out / "episodes" / key,
+                                  agent=AgentConfig(max_iterations=iters))).record
         record = json.loads(path.read_text(encoding="utf-8"))
         n_steps = len(record["steps"])
         record = {k: v for k, v in record.items() if k not in ("steps", "trajectory")}

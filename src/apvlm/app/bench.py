@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 
+from apvlm.app.worlds import ROBOTS, make_world
 from apvlm.core.geometry import look_down_rotation, make_transform
 from apvlm.core.scene import load_scene
-from apvlm.world.sim.world import SimWorld
 
 
 def median_ms(fn, repeats: int) -> float:
@@ -30,8 +30,8 @@ def median_ms(fn, repeats: int) -> float:
 
 def bench(robot: str, repeats: int = 30) -> dict:
     scene = load_scene("mug_inclined")
-    build_ms = median_ms(lambda: SimWorld(scene, robot).close(), 3)
-    world = SimWorld(scene, robot)
+    build_ms = median_ms(lambda: make_world(scene, robot).close(), 3)
+    world = make_world(scene, robot)
     rng = np.random.default_rng(0)
     targets = [make_transform(look_down_rotation(rot_x_rad=rng.uniform(-0.6, 0.6)),
                               [rng.uniform(-0.25, 0.25), rng.uniform(0.2, 0.6), rng.uniform(0.25, 0.5)])
@@ -53,5 +53,5 @@ def bench(robot: str, repeats: int = 30) -> dict:
 
 
 def main() -> str:
-    """Both robots' timings as a JSON text."""
-    return json.dumps([bench("panda"), bench("ur5e")], indent=2)
+    """Every robot's timings (:data:`apvlm.app.worlds.ROBOTS`) as a JSON text."""
+    return json.dumps([bench(robot) for robot in ROBOTS], indent=2)

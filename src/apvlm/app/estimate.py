@@ -4,9 +4,12 @@ Per VLM call we assume ``text_tokens`` of prompt (instructions, Knowledge, reply
 ``image_tokens`` per image (about what GPT-4o bills for a 640 x 480 image at its default detail,
 and more than Claude bills), one image for the analyzer and two for the policy, and
 ``reply_tokens`` out. An episode costs at least one analyzer call (answered from home) and at most
-``max_iterations`` analyzer calls plus a policy call for every iteration but the last (re-asks
-not counted). These are estimates for planning, not a bill: the sweep's real cost is recorded
-call by call and reported at the end.
+``max_iterations`` analyzer calls plus, for a method that asks something between views
+(:attr:`apvlm.methods.registry.Method.calls_between_views`: the AP-VLM policy, TGCSR's
+questions), one more call for every iteration but the last (re-asks not counted). The
+ground-truth policies (``oracle``, ``random``) and local or human backends cost nothing. These
+are estimates for planning, not a bill: the sweep's real cost is recorded call by call and
+reported at the end.
 """
 
 from __future__ import annotations
@@ -15,11 +18,12 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 from apvlm.app.jobs import Job
+from apvlm.methods.registry import REGISTRY, Registry
 from apvlm.vlm.usage import PriceTable
 
 __all__ = ["CostEstimate", "estimate_cost"]
 
-_FREE = ("oracle", "random", "human", "replay", "ollama")
+_FREE_PROVIDERS = ("human", "replay", "ollama")  # besides the registry's ground-truth policies
 _DEFAULT_MODEL = {"openai": "gpt-4o"}
 
 
@@ -46,18 +50,19 @@ def estimate_cost(
     text_tokens: int = 900,
     image_tokens: int = 800,
     reply_tokens: int = 150,
+    registry: Registry = REGISTRY,
 ) -> list[CostEstimate]:
-    """Cost bounds per VLM spec of ``jobs`` (see the module docs)."""
+    """Cost bounds per VLM spec of ``jobs`` (see the module docs); ``registry`` knows their methods."""
     prices = prices if prices is not None else PriceTable.default()
     counts: dict[str, int] = defaultdict(int)
     moving: dict[str, int] = defaultdict(int)
     for job in jobs:
         counts[job.vlm] += 1
-        moving[job.vlm] += job.method != "NAP"
+        moving[job.vlm] += registry.method(job.method).calls_between_views
     out = []
     for spec, n in counts.items():
         provider, model = _model(spec)
-        if provider in _FREE:
+        if registry.ground_truth(spec) is not None or provider in _FREE_PROVIDERS:
             out.append(CostEstimate(spec, n, 0.0, 0.0))
             continue
         price = prices.price(model)

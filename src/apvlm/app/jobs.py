@@ -16,8 +16,8 @@ the sampling seed.
 A sweep file (TOML) spans any grid::
 
     scenes = ["mug_inclined", "my_scene.toml"]
-    robots = ["panda", "ur5e"]
-    methods = ["3Dx", "3DD", "TGCSR"]     # action spaces and baselines
+    robots = ["panda", "ur5e"]            # optional (default panda): apvlm.app.worlds.ROBOTS
+    methods = ["3Dx", "3DD", "TGCSR"]     # apvlm.methods.registry: action spaces and baselines
     vlms = ["oracle", "openai:gpt-4o"]
     trials = 5
     base_seed = 0                         # optional
@@ -34,16 +34,14 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
-from apvlm.episode.actions import ACTION_SPACES
-from apvlm.methods.baselines import BASELINES
+from apvlm.app.worlds import ROBOTS
 from apvlm.core.errors import ConfigError
 from apvlm.core.scene import packaged_scenes
+from apvlm.methods.registry import REGISTRY, Registry
 
-__all__ = ["Job", "METHODS", "BASELINES", "PROTOCOLS", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
-
-METHODS = (*ACTION_SPACES, *BASELINES)
+__all__ = ["Job", "PROTOCOLS", "SweepSpec", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
 
 
 @dataclass(frozen=True, order=True)
@@ -88,15 +86,19 @@ def scene_digest(scene: str) -> str:
 
 
 PROTOCOLS: dict[str, dict[str, object]] = {
-    "table1": {"robots": ["ur5e"], "scenes": ["tin_upright", "mug_inclined"], "methods": list(ACTION_SPACES),
-               "trials": 10},
+    "table1": {"robots": ["ur5e"], "scenes": ["tin_upright", "mug_inclined"],
+               "methods": list(REGISTRY.names_of("ap-vlm")), "trials": 10},
     "exp2": {"robots": ["panda"], "scenes": ["golfball_mug", "strawberry_cup", "lego_cup_inclined"],
              "methods": ["3Dx", "TGCSR"], "trials": 5},
 }
 
 
 class SweepSpec(BaseModel):
-    """A validated sweep file."""
+    """A validated sweep file.
+
+    Methods are checked against the registry given as the validation context's ``registry``
+    (:func:`load_sweep_file` passes one), :data:`~apvlm.methods.registry.REGISTRY` by default.
+    """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
@@ -111,27 +113,36 @@ class SweepSpec(BaseModel):
 
     @field_validator("robots", "methods", "modes")
     @classmethod
-    def _known(cls, value: list[str], info) -> list[str]:
-        allowed = {"robots": ["panda", "ur5e"], "methods": list(METHODS), "modes": ["two-call", "one-call"]}
+    def _known(cls, value: list[str], info: ValidationInfo) -> list[str]:
+        registry = _registry(info.context)
+        allowed = {"robots": list(ROBOTS), "methods": list(registry.names), "modes": ["two-call", "one-call"]}
         choices = allowed[info.field_name]
         bad = [v for v in value if v not in choices]
         if bad:
             raise ValueError(f"unknown {info.field_name[:-1]}(s) {bad}; choose from {choices}")
         return value
 
-    def jobs(self) -> list[Job]:
+    def jobs(self, *, registry: Registry = REGISTRY) -> list[Job]:
+        """The sweep's jobs; ``registry`` is the one the file was validated against."""
         return sweep_jobs(scenes=self.scenes, robots=self.robots, methods=self.methods, vlms=self.vlms,
-                          modes=self.modes, trials=self.trials, base_seed=self.base_seed, llm=self.llm)
+                          modes=self.modes, trials=self.trials, base_seed=self.base_seed, llm=self.llm,
+                          registry=registry)
+
+
+def _registry(context: object) -> Registry:
+    registry = context.get("registry") if isinstance(context, dict) else None
+    return registry if registry is not None else REGISTRY
 
 
 def sweep_jobs(*, scenes, robots, methods, vlms, trials: int, modes=("two-call",), base_seed: int = 0,
-               llm: str | None = None) -> list[Job]:
+               llm: str | None = None, registry: Registry = REGISTRY) -> list[Job]:
     """The full grid, in a stable order (scene, robot, method, vlm, mode, trial).
 
-    ``llm`` applies to the TGCSR jobs only (the other methods use no language model).
+    ``llm`` applies to the jobs of methods that take a language model (TGCSR) only.
     """
+    takes_llm = {m: registry.method(m).takes_llm for m in methods}
     return [
-        Job(scene=s, robot=r, method=m, vlm=v, seed=base_seed + t, mode=mode, llm=llm if m == "TGCSR" else None)
+        Job(scene=s, robot=r, method=m, vlm=v, seed=base_seed + t, mode=mode, llm=llm if takes_llm[m] else None)
         for s in scenes for r in robots for m in methods for v in vlms for mode in modes for t in range(trials)
     ]
 
@@ -146,8 +157,8 @@ def protocol_jobs(name: str, *, vlm: str, trials: int | None = None, base_seed: 
                       trials=trials if trials is not None else int(p["trials"]), base_seed=base_seed, llm=llm)
 
 
-def load_sweep_file(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep file; :class:`ConfigError` naming the field otherwise."""
+def load_sweep_file(path: str | Path, *, registry: Registry = REGISTRY) -> SweepSpec:
+    """Read and validate a sweep file against ``registry``; :class:`ConfigError` naming the field otherwise."""
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
@@ -156,7 +167,7 @@ def load_sweep_file(path: str | Path) -> SweepSpec:
     except tomllib.TOMLDecodeError as error:
         raise ConfigError(f"sweep file {path}: invalid TOML: {error}") from None
     try:
-        return SweepSpec.model_validate(data)
+        return SweepSpec.model_validate(data, context={"registry": registry})
     except ValidationError as error:
         first = error.errors()[0]
         loc = ".".join(str(p) for p in first["loc"])

@@ -1,49 +1,69 @@
-"""One episode from the command line: ``apvlm run`` and ``apvlm demo``.
+"""One episode: what ``apvlm run`` and ``apvlm demo`` run, and what every sweep job runs.
 
-Builds the simulated world for a scene, robot and seed, the client for a VLM spec (the
-ground-truth ``oracle`` and ``random`` backends are built here, since they read the world), runs
-the agent, prints each step as it happens and a one-paragraph summary, and writes the episode
-folder (:mod:`apvlm.records.episode`).
+Resolves the method once (:mod:`apvlm.methods.registry`), builds the world for a scene, robot
+and seed (:func:`apvlm.app.worlds.make_world`) and the client for a VLM spec (the ground-truth
+``oracle`` and ``random`` policies are built by the method, since they read the world), runs the
+episode, writes the episode folder (:mod:`apvlm.records.episode`) and returns what it did. It
+prints nothing: the caller watches the steps through ``on_step``.
 """
 
 from __future__ import annotations
 
-import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
-import numpy as np
-
-from apvlm.episode.actions import action_space, make_grid
-from apvlm.episode.loop import AgentConfig, Episode, Step, run_episode
-from apvlm.methods.baselines import baseline_client, is_baseline, run_method
+from apvlm.app.worlds import make_world
 from apvlm.core.errors import ConfigError
+from apvlm.core.scene import Scene, load_scene
+from apvlm.episode.loop import AgentConfig, Episode, Step
+from apvlm.methods.registry import REGISTRY, Method
 from apvlm.records.episode import _pose, write_episode
-from apvlm.core.scene import load_scene
 from apvlm.vlm import VLMClient, make_client
 from apvlm.vlm.usage import PriceTable
-from apvlm.world.sim.world import SimWorld
+from apvlm.world import World
 
-__all__ = ["RunOptions", "episode_client", "run_one", "GROUND_TRUTH_SPECS"]
-
-GROUND_TRUTH_SPECS = ("oracle", "random")
+__all__ = ["RunOptions", "EpisodeRun", "client_kwargs", "episode_client", "run_one"]
 
 
 @dataclass(frozen=True)
 class RunOptions:
-    """Everything ``apvlm run`` takes; ``client_options`` are plain values (``base_url``, ``cache``,
-    ``cache_mode``, ``prices``) so that runs can be shipped to worker processes."""
+    """Everything one episode takes; plain values, so that runs can be shipped to worker processes.
+
+    Attributes:
+        scene: Packaged scene name or scene file.
+        robot: One of :data:`apvlm.app.worlds.ROBOTS`.
+        method: A method of :data:`apvlm.methods.registry.REGISTRY` (an action space or a baseline).
+        vlm: The VLM spec (``oracle``, ``openai:gpt-4o``, ...).
+        seed: The trial's seed (the scene's jitter, the random policy, a model's sampling seed).
+        agent: The loop settings (mode, iterations, threshold, re-asks); the method sets the
+            action space they run on.
+        out: The episode folder.
+        llm: A separate language model, for a method that takes one (TGCSR).
+        client_options: ``base_url``, ``cache``, ``cache_mode``, ``prices`` for the clients.
+    """
 
     scene: str
     robot: str = "panda"
+    method: str = "3Dx"
     vlm: str = "oracle"
     seed: int = 0
     agent: AgentConfig = AgentConfig()
     out: Path = Path("runs/episode")
     llm: str | None = None
     client_options: tuple[tuple[str, Any], ...] = ()
+
+
+@dataclass(frozen=True)
+class EpisodeRun:
+    """What :func:`run_one` did: the episode, where it is recorded, and what it ran."""
+
+    episode: Episode
+    record: Path
+    method: Method
+    scene: Scene
 
 
 def client_kwargs(options: dict[str, Any]) -> dict[str, Any]:
@@ -58,99 +78,59 @@ def client_kwargs(options: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def episode_client(spec: str, world: SimWorld, config: AgentConfig, *, seed: int = 0,
-                   base_url: str | None = None, **options: Any) -> VLMClient:
-    """The client for ``spec``: a ground-truth backend bound to ``world``, or a real VLM.
+def episode_client(spec: str, world: World, method: Method, *, seed: int = 0, base_url: str | None = None,
+                   **options: Any) -> VLMClient:
+    """The client for ``spec``: the method's ground-truth backend bound to ``world``, or a real VLM.
 
     A real VLM gets the trial's seed as its sampling seed (where the provider takes one).
     """
-    if spec in GROUND_TRUTH_SPECS:
-        from apvlm.methods.ground_truth import GroundTruthTransport
-
-        space = action_space(config.action_space)
-        grid = make_grid(space, world.markers.reference.T_base_marker)
-        return GroundTruthTransport(spec, world, space, grid, rng=np.random.default_rng(seed)).client()
+    policy = REGISTRY.ground_truth(spec)
+    if policy is not None:
+        return method.ground_truth_client(policy.name, world, seed=seed)
     kwargs = client_kwargs(options)
     kwargs["params"] = {"seed": seed, **(kwargs.get("params") or {})}
     return make_client(spec, base_url=base_url, **kwargs)
 
 
-def _print_step(out: TextIO):
-    def show(step: Step) -> None:
-        at = np.round(step.T_base_cam[:3, 3], 3).tolist()
-        verdict = "no verdict"
-        if step.analysis is not None:
-            a = step.analysis
-            verdict = (f"answerable, '{a.answer}' ({a.confidence:.2f})" if a.answerable
-                       else f"not answerable ({a.reasoning[:80]})")
-        failed = [f"{c.prompt_name} call {c.outcome}: {c.error}" for c in step.calls if not c.ok]
-        print(f"[step {step.index}] camera at {at}: {verdict}", file=out)
-        for line in failed:
-            print(f"          {line}", file=out)
-        for attempt in step.attempts:
-            print(f"          -> {attempt}", file=out)
-        if step.outcome and step.outcome != "moved":
-            print(f"          {step.outcome}", file=out)
-        out.flush()
-    return show
-
-
-def summary(episode: Episode, *, scene: str, spec: str) -> str:
-    """The one-paragraph summary printed at the end of a run."""
-    m = episode.metrics
-    verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
-    cost = f"${m['cost_usd']:.4f}" + (f" (+{m['unpriced_calls']} call(s) of a model not in the price table)"
-                                     if m.get("unpriced_calls") else "")
-    answer = f"'{episode.answer}'" if episode.answer else "none"
-    method = episode.config.action_space
-    how = method if is_baseline(method) else f"{method}, {episode.config.mode}"
-    return (f"{scene} with {spec} ({how}): answer {answer} "
-            f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
-            f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
-            f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
-            f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}.")
-
-
-def _clients(options: RunOptions, world: SimWorld) -> tuple[VLMClient, VLMClient | None]:
-    """The VLM client (and TGCSR's separate language model, when ``--llm`` names one)."""
-    method = options.agent.action_space
+def _clients(options: RunOptions, method: Method, world: World) -> tuple[VLMClient, VLMClient | None]:
+    """The VLM client (and the method's separate language model, when ``llm`` names one)."""
     extra = dict(options.client_options)
     base_url = extra.pop("base_url", None)
-    client = None
-    if is_baseline(method):
-        client = baseline_client(method, options.vlm, world, seed=options.seed)
-    if client is None:
-        client = episode_client(options.vlm, world, options.agent, seed=options.seed, base_url=base_url, **extra)
-        if options.vlm not in GROUND_TRUTH_SPECS:
+
+    def build(spec: str) -> VLMClient:
+        client = episode_client(spec, world, method, seed=options.seed, base_url=base_url, **extra)
+        if REGISTRY.ground_truth(spec) is None:
             client.preflight()
-    llm = None
-    if options.llm and options.llm != options.vlm:
-        llm = (baseline_client(method, options.llm, world, seed=options.seed) if is_baseline(method) else None) \
-            or episode_client(options.llm, world, options.agent, seed=options.seed, base_url=base_url, **extra)
-        if options.llm not in GROUND_TRUTH_SPECS:
-            llm.preflight()
+        return client
+
+    client = build(options.vlm)
+    llm = build(options.llm) if options.llm and options.llm != options.vlm else None
     return client, llm
 
 
-def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient | None = None) -> tuple[Episode, Path]:
-    """Run and record one episode (AP-VLM or a baseline); returns it and the path of its ``episode.json``."""
+def run_one(options: RunOptions, *, on_step: Callable[[Step], None] | None = None,
+            client: VLMClient | None = None) -> EpisodeRun:
+    """Run and record one episode of ``options.method``.
+
+    Args:
+        options: What to run.
+        on_step: Called with each step as it finishes.
+        client: A ready VLM client to use instead of building one for ``options.vlm``.
+
+    Raises:
+        ConfigError: An unknown method or scene, or ``llm`` for a method that takes none.
+    """
     scene = load_scene(options.scene)
-    method = options.agent.action_space
-    if not is_baseline(method):
-        action_space(method)  # fail on a bad name before building anything
-    if options.llm and method != "TGCSR":
-        raise ConfigError(f"--llm is TGCSR's language model; {method} takes none")
-    with SimWorld(scene, options.robot, seed=options.seed) as world:
+    method = REGISTRY.method(options.method)  # the one resolution of the name, before building anything
+    if options.llm and not method.takes_llm:
+        takers = " ".join(m.name for m in REGISTRY if m.takes_llm)
+        raise ConfigError(f"--llm is the language model of {takers}; {method.name} takes none")
+    with make_world(scene, options.robot, seed=options.seed) as world:
         llm = None
         if client is None:
-            client, llm = _clients(options, world)
-        print(f"{scene.name}: {scene.query} (robot {options.robot}, {method}, "
-              f"vlm {options.vlm}, seed {options.seed})", file=out)
+            client, llm = _clients(options, method, world)
         start = time.perf_counter()
-        if is_baseline(method):
-            episode = run_method(method, world, client, options.agent, llm_client=llm, on_step=_print_step(out))
-        else:
-            episode = run_episode(world, client, options.agent, on_step=_print_step(out))
+        episode = method.run(world, client, options.agent, llm_client=llm, on_step=on_step)
         wall = time.perf_counter() - start
         meta = {
             "scene": scene.name,
@@ -167,6 +147,5 @@ def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient 
         close = getattr(client.transport, "close", None)
         if close is not None:
             close()
-    print(summary(episode, scene=scene.name, spec=options.vlm), file=out)
-    print(f"record: {path}", file=out)
-    return episode, path
+    return EpisodeRun(episode=episode, record=path, method=method, scene=scene)
+

@@ -1,8 +1,8 @@
-"""``apvlm demo``: the paper's scenes rendered from the home view, the goal view and the side.
+"""``apvlm scenes --render DIR``: the packaged scenes rendered from the home view, the goal view and the side.
 
-Until the agent loop exists, the demo shows the world it will run in: for each packaged scene,
-what the wrist camera sees at home (the target should not be identifiable), what it sees after
-the arm moved to the goal view (it should be), and a third-person view of the set-up.
+For each packaged scene: what the wrist camera sees at home (the target should not be
+identifiable), what it sees after the arm moved to the goal view (it should be), and a
+third-person view of the set-up; plus a contact sheet of all of them.
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from apvlm.app.worlds import make_world
 from apvlm.core.geometry import look_at_rotation, make_transform
 from apvlm.core.scene import load_scene, packaged_scenes
-from apvlm.world.sim.world import SimWorld
 
 __all__ = ["render_scenes", "overview_pose"]
 
@@ -40,7 +40,7 @@ def render_scenes(out: Path, *, robot: str = "panda") -> Iterator[str]:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     for name in packaged_scenes():
-        with SimWorld(load_scene(name), robot) as world:
+        with make_world(load_scene(name), robot) as world:
             home = world.observe(depth=False).rgb
             home_px = world.target_pixels()
             overview = world.render_view(overview_pose()).rgb

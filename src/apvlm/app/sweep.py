@@ -13,7 +13,6 @@ next rerun. One sweep at a time may run on a folder (a lock file says so).
 from __future__ import annotations
 
 import fcntl
-import io
 import json
 import multiprocessing
 import traceback
@@ -43,14 +42,15 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
     options = RunOptions(
         scene=job.scene,
         robot=job.robot,
+        method=job.method,
         vlm=job.vlm,
         seed=job.seed,
-        agent=AgentConfig(action_space=job.method, mode=job.mode),
+        agent=AgentConfig(mode=job.mode),
         out=folder,
         llm=job.llm,
         client_options=tuple(sorted((client_options or {}).items())),
     )
-    _, path = run_one(options, out=io.StringIO())
+    path = run_one(options).record
     record = json.loads(path.read_text(encoding="utf-8"))
     record = {k: v for k, v in record.items() if k not in ("steps", "trajectory")}
     record.update(key=job.key, method=job.method, job=job.as_dict(), episode_dir=f"episodes/{job.key}",

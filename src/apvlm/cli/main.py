@@ -11,9 +11,12 @@ import argparse
 import re
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from apvlm.core.errors import ApvlmError, ConfigError
+
+if TYPE_CHECKING:
+    from apvlm.app.run import RunOptions
 
 __all__ = ["main"]
 
@@ -39,10 +42,10 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
 
 
 def _agent_config(args: argparse.Namespace):
+    """The loop settings of the command line (the method, ``--action-space``, sets their action space)."""
     from apvlm.episode.loop import AgentConfig
 
     return AgentConfig(
-        action_space=args.action_space,
         mode=args.mode,
         max_iterations=args.max_iterations,
         confidence_threshold=args.confidence,
@@ -55,12 +58,26 @@ def _default_run_folder(args: argparse.Namespace) -> str:
     return f"{Path(args.scene).stem}_{args.robot}_{args.action_space}_{vlm}_s{args.seed}"
 
 
+def _run_episode(options: RunOptions) -> Path:
+    """Run one episode, printing its header, each step and its summary; returns its record's path."""
+    from apvlm.app.run import run_one
+    from apvlm.cli.episode_output import header, step_printer, summary
+    from apvlm.core.scene import load_scene
+
+    print(header(load_scene(options.scene), options))
+    run = run_one(options, on_step=step_printer(sys.stdout))
+    print(summary(run, spec=options.vlm))
+    print(f"record: {run.record}")
+    return run.record
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
-    from apvlm.app.run import RunOptions, run_one
+    from apvlm.app.run import RunOptions
 
     options = RunOptions(
         scene=args.scene,
         robot=args.robot,
+        method=args.action_space,
         vlm=args.vlm,
         seed=args.seed,
         agent=_agent_config(args),
@@ -68,7 +85,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         llm=args.llm,
         client_options=tuple(sorted(_client_options(args).items())),
     )
-    _, record = run_one(options)
+    record = _run_episode(options)
     _look(record.parent, video=args.video, fps=args.video_fps, rerun=args.rerun)
     return 0
 
@@ -90,13 +107,12 @@ def _look(folder: Path, *, video: bool = False, fps: int = 15, rerun: bool = Fal
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from apvlm.episode.loop import AgentConfig
-    from apvlm.app.run import RunOptions, run_one
+    from apvlm.app.run import RunOptions
 
     print("apvlm demo: one AP-VLM episode on the inclined-mug scene (Exp1 Scene 2), 3Dx action space,\n"
           "driven by the ground-truth oracle (an upper bound that reads the simulator; no API key needed).\n")
-    run_one(RunOptions(scene="mug_inclined", robot=args.robot, vlm="oracle", seed=0,
-                       agent=AgentConfig(action_space="3Dx"), out=Path(args.out)))
+    _run_episode(RunOptions(scene="mug_inclined", robot=args.robot, method="3Dx", vlm="oracle", seed=0,
+                            out=Path(args.out)))
     print(f"views and overlays: {Path(args.out).resolve()}/step_*_view.png, step_*_overlay.png")
     _look(Path(args.out))
     return 0
@@ -153,15 +169,17 @@ def _cmd_eval(args: argparse.Namespace) -> int:
 
 def _check_sweep(jobs: list, options: dict[str, Any]) -> None:
     """Fail at start, with one line, on a bad scene or VLM rather than once per episode."""
-    from apvlm.app.run import GROUND_TRUTH_SPECS, client_kwargs
+    from apvlm.app.run import client_kwargs
     from apvlm.core.scene import load_scene
+    from apvlm.methods.registry import REGISTRY
     from apvlm.vlm import make_client
 
     for scene in sorted({j.scene for j in jobs}):
         load_scene(scene)
     extra = dict(options)
     base_url = extra.pop("base_url", None)
-    for spec in sorted(({j.vlm for j in jobs} | {j.llm for j in jobs if j.llm}) - set(GROUND_TRUTH_SPECS)):
+    specs = {j.vlm for j in jobs} | {j.llm for j in jobs if j.llm}
+    for spec in sorted(s for s in specs if REGISTRY.ground_truth(s) is None):
         make_client(spec, base_url=base_url, **client_kwargs(extra)).preflight()
 
 
@@ -198,11 +216,11 @@ def _add_client_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
-    from apvlm.episode.actions import ACTION_SPACES
-    from apvlm.methods.baselines import BASELINES
+    from apvlm.methods.registry import REGISTRY
 
-    parser.add_argument("--action-space", default="3Dx", choices=[*ACTION_SPACES, *BASELINES],
-                        help="an AP-VLM action space, or a baseline (TGCSR, NBV); default 3Dx")
+    baselines = ", ".join(REGISTRY.names_of("baseline"))
+    parser.add_argument("--action-space", default="3Dx", choices=REGISTRY.names,
+                        help=f"an AP-VLM action space, or a baseline ({baselines}); default 3Dx")
     parser.add_argument("--mode", default="two-call", choices=["two-call", "one-call"])
     parser.add_argument("--max-iterations", type=_positive_int, default=10)
     parser.add_argument("--confidence", type=_unit_float, default=0.7, help="answer threshold (default 0.7)")
@@ -239,6 +257,7 @@ def _client_options(args: argparse.Namespace) -> dict[str, Any]:
 
 def _parser() -> argparse.ArgumentParser:
     from apvlm import __version__
+    from apvlm.app.worlds import ROBOTS
 
     parser = argparse.ArgumentParser(prog="apvlm", description="AP-VLM: scene exploration by vision-language models")
     parser.add_argument("--version", action="version", version=f"apvlm {__version__}")
@@ -253,11 +272,11 @@ def _parser() -> argparse.ArgumentParser:
     add_overlay_parser(sub)
 
     scenes.add_argument("--render", metavar="DIR", help="render every scene from home, goal and the side")
-    scenes.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
+    scenes.add_argument("--robot", choices=ROBOTS, default="panda")
 
     run = sub.add_parser("run", help="run one episode")
     run.add_argument("--scene", required=True, help="packaged scene name or TOML file")
-    run.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
+    run.add_argument("--robot", choices=ROBOTS, default="panda")
     run.add_argument("--vlm", default="oracle", help="oracle, random, human, replay:DIR, openai:MODEL, "
                      "anthropic:MODEL, gemini:MODEL, ollama:MODEL, openai-compatible:MODEL (default oracle)")
     _add_client_arguments(run)
@@ -296,7 +315,7 @@ def _parser() -> argparse.ArgumentParser:
     bench.set_defaults(func=_cmd_bench)
 
     demo = sub.add_parser("demo", help="one oracle episode on the inclined-mug scene, no API key needed")
-    demo.add_argument("--robot", choices=["panda", "ur5e"], default="panda")
+    demo.add_argument("--robot", choices=ROBOTS, default="panda")
     demo.add_argument("--out", default="runs/demo", help="output folder (default: runs/demo)")
     demo.set_defaults(func=_cmd_demo)
     return parser

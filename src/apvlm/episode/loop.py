@@ -128,6 +128,9 @@ class Episode:
     """A finished episode: its steps, answer, termination and metrics.
 
     Attributes:
+        method: The registry name of the method that ran it (an action space, ``TGCSR``, ``NBV``;
+            :mod:`apvlm.methods.registry`); records write it as ``action_space``.
+        config: The loop settings it ran with (``config.action_space`` is the AP-VLM loop's space).
         answer: The final answer: the one that ended the episode with a confidence at or above the
             threshold (``termination == "answered"``); empty otherwise.
         confidence: Its confidence.
@@ -140,6 +143,7 @@ class Episode:
     """
 
     query: str
+    method: str
     config: AgentConfig
     steps: list[Step]
     answer: str
@@ -152,7 +156,7 @@ class Episode:
     grid: Grid | None = None
 
 
-def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[Step], trajectory: np.ndarray,
+def conclude(world: SimWorld, *, query: str, method: str, config: AgentConfig, steps: list[Step], trajectory: np.ndarray,
              termination: str, answer: str = "", confidence: float = 0.0, best_guess: str = "",
              extra_metrics: dict[str, Any] | None = None, grid: Grid | None = None) -> Episode:
     """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
@@ -163,6 +167,7 @@ def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[St
     trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
     return Episode(
         query=query,
+        method=method,
         config=config,
         steps=steps,
         answer=final,
@@ -394,7 +399,7 @@ class _Agent:
             obs = self.world.observe()
         if self.on_step is not None and steps[-1].outcome in ("answered", "no_active_perception", "max_iterations"):
             self.on_step(steps[-1])
-        return conclude(self.world, query=self.query, config=self.config, steps=steps, trajectory=trajectory,
+        return conclude(self.world, query=self.query, method=self.space.name, config=self.config, steps=steps, trajectory=trajectory,
                         termination=termination, answer=final_answer, confidence=final_confidence,
                         best_guess=best_answer, grid=self.grid)
 

@@ -237,7 +237,7 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
         on_step: Called with each step as it finishes.
 
     Returns:
-        The episode, recorded like AP-VLM's (``config.action_space`` is ``NBV``); termination
+        The episode, recorded like AP-VLM's (its ``method`` is ``NBV``); termination
         ``answered``, ``max_iterations``, ``no_gain`` (no candidate reveals enough) or
         ``no_reachable_view``.
     """
@@ -295,7 +295,8 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
     return conclude(
         world,
         query=query,
-        config=AgentConfig(action_space="NBV", max_iterations=config.max_iterations,
+        method="NBV",
+        config=AgentConfig(action_space=config.action_space, max_iterations=config.max_iterations,
                            confidence_threshold=config.confidence_threshold),
         steps=steps,
         trajectory=np.asarray(trajectory),

@@ -188,7 +188,7 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
         on_step: Called with each step as it finishes.
 
     Returns:
-        The episode (``config.action_space`` is ``TGCSR``). Step 0 is the top view and its
+        The episode (its ``method`` is ``TGCSR``). Step 0 is the top view and its
         description; each further step is one follow-up question, its camera's image and the
         VLM's answer; the final answer's call and verdict are on the last step. Termination is
         ``answered`` or ``not_answered``; the camera path is zero.
@@ -261,7 +261,8 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
     return conclude(
         world,
         query=query,
-        config=AgentConfig(action_space="TGCSR", max_iterations=config.max_rounds,
+        method="TGCSR",
+        config=AgentConfig(max_iterations=config.max_rounds,
                            confidence_threshold=config.confidence_threshold),
         steps=steps,
         trajectory=trajectory,

@@ -109,7 +109,7 @@ def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any]) -> Path:
         "apvlm_version": __version__,
         "git_revision": git_revision(),
         **meta,
-        "action_space": episode.config.action_space,
+        "action_space": episode.method,
         "mode": episode.config.mode,
         "config": {
             "max_iterations": episode.config.max_iterations,

@@ -1,0 +1,59 @@
+"""What ``apvlm run`` and ``apvlm demo`` print about an episode: a header, each step, a summary."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TextIO
+
+import numpy as np
+
+from apvlm.app.run import EpisodeRun, RunOptions
+from apvlm.core.scene import Scene
+from apvlm.episode.loop import Step
+
+__all__ = ["header", "step_printer", "summary"]
+
+
+def header(scene: Scene, options: RunOptions) -> str:
+    """The line printed before the episode starts: scene, query and what runs it."""
+    return (f"{scene.name}: {scene.query} (robot {options.robot}, {options.method}, "
+            f"vlm {options.vlm}, seed {options.seed})")
+
+
+def step_printer(out: TextIO) -> Callable[[Step], None]:
+    """An ``on_step`` callback printing each step to ``out`` as it finishes."""
+
+    def show(step: Step) -> None:
+        at = np.round(step.T_base_cam[:3, 3], 3).tolist()
+        verdict = "no verdict"
+        if step.analysis is not None:
+            a = step.analysis
+            verdict = (f"answerable, '{a.answer}' ({a.confidence:.2f})" if a.answerable
+                       else f"not answerable ({a.reasoning[:80]})")
+        failed = [f"{c.prompt_name} call {c.outcome}: {c.error}" for c in step.calls if not c.ok]
+        print(f"[step {step.index}] camera at {at}: {verdict}", file=out)
+        for line in failed:
+            print(f"          {line}", file=out)
+        for attempt in step.attempts:
+            print(f"          -> {attempt}", file=out)
+        if step.outcome and step.outcome != "moved":
+            print(f"          {step.outcome}", file=out)
+        out.flush()
+
+    return show
+
+
+def summary(run: EpisodeRun, *, spec: str) -> str:
+    """The one-paragraph summary printed at the end of a run; ``spec`` is the VLM spec it ran with."""
+    episode = run.episode
+    m = episode.metrics
+    verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
+    cost = f"${m['cost_usd']:.4f}" + (f" (+{m['unpriced_calls']} call(s) of a model not in the price table)"
+                                     if m.get("unpriced_calls") else "")
+    answer = f"'{episode.answer}'" if episode.answer else "none"
+    how = f"{run.method.name}, {episode.config.mode}" if run.method.has_mode else run.method.name
+    return (f"{run.scene.name} with {spec} ({how}): answer {answer} "
+            f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
+            f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
+            f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
+            f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}.")
