@@ -108,12 +108,14 @@ def _clients(options: RunOptions, method: Method, world: World) -> tuple[VLMClie
     return client, llm
 
 
-def run_one(options: RunOptions, *, on_step: Callable[[Step], None] | None = None,
-            client: VLMClient | None = None) -> EpisodeRun:
+def run_one(options: RunOptions, *, on_start: Callable[[Scene], None] | None = None,
+            on_step: Callable[[Step], None] | None = None, client: VLMClient | None = None) -> EpisodeRun:
     """Run and record one episode of ``options.method``.
 
     Args:
         options: What to run.
+        on_start: Called with the scene once the world and the clients are ready (a client's
+            preflight passed), just before the first step.
         on_step: Called with each step as it finishes.
         client: A ready VLM client to use instead of building one for ``options.vlm``.
 
@@ -124,11 +126,13 @@ def run_one(options: RunOptions, *, on_step: Callable[[Step], None] | None = Non
     method = REGISTRY.method(options.method)  # the one resolution of the name, before building anything
     if options.llm and not method.takes_llm:
         takers = " ".join(m.name for m in REGISTRY if m.takes_llm)
-        raise ConfigError(f"--llm is the language model of {takers}; {method.name} takes none")
+        raise ConfigError(f"--llm is the language model of {takers} only; {method.name} takes none")
     with make_world(scene, options.robot, seed=options.seed) as world:
         llm = None
         if client is None:
             client, llm = _clients(options, method, world)
+        if on_start is not None:
+            on_start(scene)
         start = time.perf_counter()
         episode = method.run(world, client, options.agent, llm_client=llm, on_step=on_step)
         wall = time.perf_counter() - start

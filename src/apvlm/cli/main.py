@@ -62,10 +62,8 @@ def _run_episode(options: RunOptions) -> Path:
     """Run one episode, printing its header, each step and its summary; returns its record's path."""
     from apvlm.app.run import run_one
     from apvlm.cli.episode_output import header, step_printer, summary
-    from apvlm.core.scene import load_scene
 
-    print(header(load_scene(options.scene), options))
-    run = run_one(options, on_step=step_printer(sys.stdout))
+    run = run_one(options, on_start=lambda scene: print(header(scene, options)), on_step=step_printer(sys.stdout))
     print(summary(run, spec=options.vlm))
     print(f"record: {run.record}")
     return run.record

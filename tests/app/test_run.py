@@ -1,0 +1,40 @@
+"""One episode as a value: run_one resolves the method, records the episode, and prints nothing."""
+
+import json
+
+import pytest
+
+from apvlm.app.run import RunOptions, run_one
+from apvlm.core.errors import ConfigError
+from apvlm.episode.loop import AgentConfig
+from apvlm.methods.registry import method
+
+
+def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path, capsys):
+    seen = []
+    run = run_one(RunOptions(scene="tin_upright", method="3DD", vlm="oracle", seed=1, out=tmp_path / "ep",
+                             agent=AgentConfig(max_iterations=3)),
+                  on_start=lambda scene: seen.append(scene.name), on_step=seen.append)
+    assert capsys.readouterr() == ("", "")
+    assert seen.pop(0) == "tin_upright"
+    assert run.method is method("3DD") and run.scene.name == "tin_upright"
+    assert run.episode.method == "3DD" and run.episode.config.action_space == "3DD"
+    assert [s.index for s in seen] == [s.index for s in run.episode.steps]
+    record = json.loads(run.record.read_text())
+    assert run.record == tmp_path / "ep" / "episode.json"
+    assert record["action_space"] == "3DD" and record["config"]["max_iterations"] == 3
+    assert len(record["steps"]) == len(run.episode.steps)
+
+
+def test_a_baseline_is_recorded_under_its_name(tmp_path):
+    run = run_one(RunOptions(scene="mug_inclined", method="TGCSR", out=tmp_path / "ep"))
+    assert run.episode.method == "TGCSR" and not run.method.has_mode
+    assert json.loads(run.record.read_text())["action_space"] == "TGCSR"
+
+
+def test_bad_names_fail_before_a_world_is_built(tmp_path):
+    with pytest.raises(ConfigError, match="unknown method '4D'; choose one of NAP .* TGCSR NBV"):
+        run_one(RunOptions(scene="tin_upright", method="4D", out=tmp_path / "a"))
+    with pytest.raises(ConfigError, match="--llm is the language model of TGCSR only; 3Dx takes none"):
+        run_one(RunOptions(scene="tin_upright", method="3Dx", llm="openai:gpt-4o", out=tmp_path / "b"))
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -1,0 +1,30 @@
+"""The ``apvlm`` command prints what app/ returns: the header, each step, the summary, the record."""
+
+import json
+
+from apvlm.cli.main import main
+
+
+def test_run_prints_header_steps_summary_and_record(tmp_path, capsys):
+    out = tmp_path / "ep"
+    assert main(["run", "--scene", "tin_upright", "--action-space", "NAP", "--out", str(out)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "tin_upright: What is inside the tin? (robot panda, NAP, vlm oracle, seed 0)"
+    assert lines[1].startswith("[step 0] camera at [-0.1, 0.3, 0.8]: ")
+    summary = next(line for line in lines if line.startswith("tin_upright with oracle (NAP, two-call): answer "))
+    record = json.loads((out / "episode.json").read_text())
+    assert f"ended by {record['termination']} after 1 iteration(s) and 0 move(s)" in summary
+    assert lines[-2:] == [f"record: {out / 'episode.json'}", f"page: {out / 'episode.html'}"]
+
+
+def test_a_baseline_summary_names_no_mode(tmp_path, capsys):
+    assert main(["run", "--scene", "mug_inclined", "--action-space", "TGCSR", "--out", str(tmp_path)]) == 0
+    assert "mug_inclined with oracle (TGCSR): answer 'golf ball' (correct)" in capsys.readouterr().out
+
+
+def test_llm_for_a_method_without_one_is_a_one_line_error(tmp_path, capsys):
+    code = main(["run", "--scene", "tin_upright", "--action-space", "3Dx", "--llm", "openai:gpt-4o",
+                 "--out", str(tmp_path)])
+    printed = capsys.readouterr()
+    assert code == 2 and printed.out == ""
+    assert printed.err == "apvlm: error: --llm is the language model of TGCSR only; 3Dx takes none\n"
