@@ -9,10 +9,10 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from apvlm.core.scene import Scene
 from apvlm.world.sim.robots import ROBOTS as _ROBOT_SPECS
 
 if TYPE_CHECKING:
+    from apvlm.core.scene import Scene
     from apvlm.world.sim.world import SimWorld
 
 __all__ = ["ROBOTS", "make_world"]

@@ -36,8 +36,9 @@ below::
     ),
 
 The CLI, sweep files (``methods = ["MYP"]``), the cost estimate and the records then know it.
-The entries below import their modules on first call (those pull in the simulator), so that
-``import apvlm.methods.registry`` stays cheap: the CLI builds its argument parser from it.
+Import ``run_my_planner`` at the top of this module, or, if its module pulls in the simulator,
+call it from a function that imports it on first call, as ``_run_tgcsr`` below does: the CLI
+builds its argument parser from this module, so importing it must stay cheap.
 """
 
 from __future__ import annotations
