@@ -5,7 +5,7 @@ import dataclasses
 import pytest
 
 from apvlm.app.estimate import estimate_cost
-from apvlm.app.jobs import load_sweep_file
+from apvlm.app.jobs import PROTOCOLS, load_sweep_file
 from apvlm.core.errors import ConfigError
 from apvlm.episode.actions import ACTION_SPACES
 from apvlm.methods.registry import REGISTRY, GroundTruthPolicy, Method, Registry, ground_truth_policy, method
@@ -23,6 +23,8 @@ def test_the_registry_holds_the_eight_spaces_and_the_baselines():
     assert REGISTRY.names_of("ap-vlm") == tuple(ACTION_SPACES)
     assert REGISTRY.names_of("baseline") == ("TGCSR", "NBV")
     assert REGISTRY.policy_names == ("oracle", "random")
+    for protocol in PROTOCOLS.values():
+        assert set(protocol["methods"]) <= set(REGISTRY.names)
 
 
 @pytest.mark.parametrize("name", REGISTRY.names)
