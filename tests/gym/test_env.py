@@ -112,5 +112,7 @@ def test_step_before_reset_and_a_bad_space_are_clear_errors():
     with pytest.raises(gymnasium.error.ResetNeeded):
         env.unwrapped.step(0)
     env.close()
-    with pytest.raises(ConfigError, match="unknown action space 'TGCSR'"):
+    with pytest.raises(ConfigError, match="takes one of the AP-VLM action spaces .* not the baseline 'TGCSR'"):
         make("TGCSR")
+    with pytest.raises(ConfigError, match="unknown method '4D'; choose one of NAP"):
+        make("4D")

@@ -6,11 +6,10 @@ robot=..., action_space=...)`` then builds it (see :mod:`apvlm.gym.env`).
 
 import gymnasium
 
+from apvlm.gym.env import ENV_NAME as ENV_ID
 from apvlm.gym.env import ActivePerceptionEnv
 
-__all__ = ["ActivePerceptionEnv", "ENV_ID"]
-
-ENV_ID = "apvlm/ActivePerception-v0"
+__all__ = ["ENV_ID", "ActivePerceptionEnv"]
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(id=ENV_ID, entry_point="apvlm.gym.env:ActivePerceptionEnv")

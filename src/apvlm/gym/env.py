@@ -31,17 +31,19 @@ from gymnasium import spaces
 
 from apvlm.app.worlds import make_world
 from apvlm.core.scene import load_scene
+from apvlm.core.errors import ConfigError
 from apvlm.episode.actions import ActionError, make_grid
-from apvlm.episode.actions import action_space as action_space_named
 from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.episode.metrics import episode_metrics
 from apvlm.gym.spaces import ActionMapping
+from apvlm.methods.registry import REGISTRY
 from apvlm.perception.observer import EnhancedObserver
 from apvlm.records.episode import write_episode
 from apvlm.vlm.replies import AnalyzerReply
 
 __all__ = ["ActivePerceptionEnv"]
 
+ENV_NAME = "apvlm/ActivePerception-v0"
 _POSE_BOUND_M = 5.0
 
 
@@ -63,8 +65,12 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
     def __init__(self, scene: str = "mug_inclined", robot: str = "panda", action_space: str = "3Dx", *,
                  max_iterations: int = 10, render_mode: str | None = None,
                  record_dir: str | Path | None = None) -> None:
-        self.config = AgentConfig(action_space=action_space, max_iterations=max_iterations)
-        self.space = action_space_named(action_space)
+        method = REGISTRY.method(action_space)
+        if method.kind != "ap-vlm" or method.space is None:
+            raise ConfigError(f"{ENV_NAME} takes one of the AP-VLM action spaces "
+                              f"({' '.join(REGISTRY.names_of('ap-vlm'))}), not the {method.kind} {method.name!r}")
+        self.space = method.space
+        self.config = AgentConfig(action_space=self.space.name, max_iterations=max_iterations)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise gymnasium.error.Error(f"render_mode must be 'rgb_array' or None, not {render_mode!r}")
         self.render_mode = render_mode
@@ -203,7 +209,8 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
     def _episode(self) -> Episode:
         last = self._steps[-1]
         answered = last.outcome == "answered"
-        return conclude(self._world, query=self._scene.query, config=self.config, steps=self._steps,
+        return conclude(self._world, query=self._scene.query, method=self.space.name, config=self.config,
+                        steps=self._steps,
                         trajectory=np.asarray(self._trajectory), termination=last.outcome,
                         answer=last.analysis.answer if answered else "",
                         confidence=last.analysis.confidence if answered else 0.0, grid=self.grid)
