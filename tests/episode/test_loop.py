@@ -16,7 +16,7 @@ def _episode(scene, robot="panda", space="3Dx", vlm="oracle", seed=0, **config):
     with SimWorld(load_scene(scene), robot, seed=seed) as world:
         cfg = AgentConfig(action_space=space, **config)
         client = episode_client(vlm, world, cfg, seed=seed)
-        episode = run_episode(world, client, cfg)
+        episode = run_episode(world, client, cfg, query=world.scene.query, truth=world)
         client.transport.close()
         return episode
 

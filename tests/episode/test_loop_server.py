@@ -47,7 +47,7 @@ def test_invalid_unreachable_then_valid_replies(server, world):
         _policy("(2; 2; 3)"),  # reachable, above the tin
         _analyzer(True, "a small green cube", 0.9),
     ]
-    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"))
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query, truth=world)
     assert episode.success and episode.termination == "answered" and episode.answer == "a small green cube"
     first, second = episode.steps
     policy_calls = [c for c in first.calls if c.prompt_name == "policy"]
@@ -67,7 +67,8 @@ def test_garbage_and_server_errors_end_cleanly(server, world):
     world.go_home()
     server.script = [_analyzer(False), chat_reply("I think you should go left."), chat_reply("{'vertex': 3"),
                      Reply(500, {"error": {"message": "boom"}})]
-    episode = run_episode(world, _client(server, max_retries=1), AgentConfig(action_space="3DD", max_iterations=3))
+    episode = run_episode(world, _client(server, max_retries=1), AgentConfig(action_space="3DD", max_iterations=3),
+                          query=world.scene.query, truth=world)
     assert not episode.success and episode.termination == "max_iterations"
     outcomes = [c.outcome for s in episode.steps for c in s.calls]
     assert outcomes[:2] == [Outcome.OK, Outcome.INVALID_REPLY]
@@ -81,7 +82,8 @@ def test_an_answer_below_the_threshold_is_no_success(server, world):
     world.go_home()
     server.script = [_analyzer(True, "a small green cube", 0.5), _policy("(2; 2; 3)"),
                      _analyzer(True, "a small green cube", 0.6)]
-    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD", max_iterations=2))
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD", max_iterations=2),
+                          query=world.scene.query, truth=world)
     assert episode.termination == "max_iterations"
     assert not episode.success and episode.answer == "" and episode.confidence == 0.0
     assert episode.best_guess == "a small green cube"

@@ -64,7 +64,7 @@ def near_wall(tmp_path_factory):
 
 def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
     far_wall.go_home()
-    planner = NextBestView(far_wall)
+    planner = NextBestView(far_wall, far_wall)
     obs = far_wall.observe()
     planner.integrate(obs.depth, obs.T_base_cam)
     vs = planner.map.voxel_size
@@ -83,7 +83,8 @@ def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
 
 def _first_view(world):
     world.go_home()
-    episode = run_nbv(world, baseline_client("NBV", "oracle", world), NBVConfig())
+    episode = run_nbv(world, baseline_client("NBV", "oracle", world), NBVConfig(), query=world.scene.query,
+                      truth=world)
     moved = [s for s in episode.steps if s.action is not None]
     assert moved, [s.attempts for s in episode.steps]
     return episode, moved[0]
@@ -101,7 +102,7 @@ def test_the_planner_looks_from_the_open_side(side, far_wall, near_wall):
     assert world.target_identifiable(T)
     assert episode.success and episode.termination == "answered"
     # every candidate behind the wall would have revealed less than the chosen one
-    planner = NextBestView(world)
+    planner = NextBestView(world, world)
     home = episode.steps[0].observation
     planner.integrate(home.depth, home.T_base_cam)
     gains = planner.gains()
@@ -127,7 +128,8 @@ def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
 
 def test_it_stops_when_no_view_gains_enough(far_wall):
     far_wall.go_home()
-    episode = run_nbv(far_wall, baseline_client("NBV", "oracle", far_wall), NBVConfig(min_gain_fraction=1.0))
+    episode = run_nbv(far_wall, baseline_client("NBV", "oracle", far_wall), NBVConfig(min_gain_fraction=1.0),
+                      query=far_wall.scene.query, truth=far_wall)
     assert episode.termination == "no_gain" and len(episode.steps) == 1
     assert episode.metrics["tlp"] == 0.0 and np.allclose(far_wall.T_base_cam, far_wall.T_base_home, atol=1e-3)
 

@@ -134,7 +134,8 @@ def test_loop_through_real_clients(ball_world):
         clients = [make_client(f"openai-compatible:{name}", base_url=s.base_url, env=env, sleep=lambda _: None)
                    for name, s in (("vlm", vlm), ("llm", llm))]
         ball_world.go_home()
-        episode = run_tgcsr(ball_world, clients[0], TGCSRConfig(), llm_client=clients[1])
+        episode = run_tgcsr(ball_world, clients[0], TGCSRConfig(), query=ball_world.scene.query, truth=ball_world,
+                            llm_client=clients[1])
     finally:
         vlm.close()
         llm.close()

@@ -69,7 +69,7 @@ def episode_client(spec: str, world: SimWorld, config: AgentConfig, *, seed: int
 
         space = action_space(config.action_space)
         grid = make_grid(space, world.markers.reference.T_base_marker)
-        return GroundTruthTransport(spec, world, space, grid, rng=np.random.default_rng(seed)).client()
+        return GroundTruthTransport(spec, world, world, space=space, grid=grid, rng=np.random.default_rng(seed)).client()
     kwargs = client_kwargs(options)
     kwargs["params"] = {"seed": seed, **(kwargs.get("params") or {})}
     return make_client(spec, base_url=base_url, **kwargs)
@@ -150,7 +150,8 @@ def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient 
         if is_baseline(method):
             episode = run_method(method, world, client, options.agent, llm_client=llm, on_step=_print_step(out))
         else:
-            episode = run_episode(world, client, options.agent, on_step=_print_step(out))
+            episode = run_episode(world, client, options.agent, query=scene.query, truth=world,
+                                  on_step=_print_step(out))
         wall = time.perf_counter() - start
         meta = {
             "scene": scene.name,

@@ -15,12 +15,18 @@ Failures are recorded outcomes, never exceptions: an invalid or unreachable acti
 to the model, which is asked again (at most ``max_reasks`` times), or, with
 ``on_refused="nearest"``, replaced by the nearest reachable candidate of the space; a failed VLM
 call ends the iteration's motion (the camera stays) and the loop goes on.
+
+The agent drives a :class:`~apvlm.world.World` only. The episode is scored afterwards
+(:func:`conclude`) against a :class:`~apvlm.world.ground_truth.GroundTruth` the agent never sees.
+The English the policy reads (the action space, the re-ask feedback) lives in packaged prompt
+files (``space_*.txt``, ``feedback_*.txt``), filled like any prompt.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any, Literal
 
 import numpy as np
@@ -39,10 +45,10 @@ from apvlm.episode.metrics import episode_metrics
 from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
 from apvlm.perception.overlay import EnhancedObserver
-from apvlm.vlm import CallRecord, Request, VLMClient
+from apvlm.vlm import CallRecord, Request, VLMClient, load_prompt
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
-from apvlm.world.protocol import Observation
-from apvlm.world.sim.world import SimWorld
+from apvlm.world.ground_truth import GroundTruth
+from apvlm.world.protocol import Observation, World
 
 __all__ = [
     "AgentConfig",
@@ -152,12 +158,14 @@ class Episode:
     grid: Grid | None = None
 
 
-def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[Step], trajectory: np.ndarray,
-             termination: str, answer: str = "", confidence: float = 0.0, best_guess: str = "",
-             extra_metrics: dict[str, Any] | None = None, grid: Grid | None = None) -> Episode:
+def conclude(world: World, truth: GroundTruth, *, query: str, config: AgentConfig, steps: list[Step],
+             trajectory: np.ndarray, termination: str, answer: str = "", confidence: float = 0.0,
+             best_guess: str = "", extra_metrics: dict[str, Any] | None = None, grid: Grid | None = None) -> Episode:
     """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
 
-    ``answer`` counts only when ``termination`` is ``answered`` (see :class:`Episode`).
+    ``answer`` counts only when ``termination`` is ``answered`` (see :class:`Episode`); it
+    succeeds when ``truth``'s scene accepts it. The metrics compare the camera's final pose
+    (``world.T_base_cam``) and ``trajectory`` (N, 3) [m] with ``truth``'s goal view.
     """
     final = answer if termination == "answered" else ""
     trajectory = np.asarray(trajectory, dtype=float).reshape(-1, 3)
@@ -167,50 +175,50 @@ def conclude(world: SimWorld, *, query: str, config: AgentConfig, steps: list[St
         steps=steps,
         answer=final,
         confidence=confidence if final else 0.0,
-        success=bool(final) and world.scene.accepts(final),
+        success=bool(final) and truth.scene.accepts(final),
         termination=termination,
         trajectory=trajectory,
-        metrics={**episode_metrics(world, trajectory, steps), **(extra_metrics or {})},
+        metrics={**episode_metrics(trajectory, steps, T_base_final=world.T_base_cam, T_base_goal=truth.T_base_goal),
+                 **(extra_metrics or {})},
         best_guess=best_guess or final,
         grid=grid,
     )
+
+
+def _text(name: str, **variables: object) -> str:
+    """The packaged prompt fragment ``name`` filled with ``variables``, without its final newline."""
+    return load_prompt(name).render({k: str(v) for k, v in variables.items()}).removesuffix("\n")
 
 
 def describe_action_space(space: ActionSpace, grid: Grid) -> str:
     """The action space explained to the policy (prompt variable ``$action_space``)."""
     nx, ny, nz = grid.shape
     heights = ", ".join(f"{k} = {h:.2f} m" for k, h in enumerate(grid.heights_base))
-    axes = (
-        f"The grid's x index runs from 0 to {nx - 1} across the table (left to right in the home view), "
-        f"its y index from 0 to {ny - 1} away from the robot (bottom to top in the home view); "
-        f"neighbouring vertices are {grid.spec.spacing_xy:.2f} m apart."
-    )
+    axes = _text("space_axes", x_max=nx - 1, y_max=ny - 1, spacing_m=f"{grid.spec.spacing_xy:.2f}")
     if space.grid == "2D":
-        label = "labelled '(x; y)' in the image" if space.labels else "not labelled in the image: count the lines"
-        where = (f"You move the camera above one vertex of the flat grid drawn over the table (vertices {label}). "
-                 f"{axes} The camera then looks straight down from {space.plane_camera_height:.2f} m.")
-        answer = "Reply with the vertex as 'vertex': '(x; y)'."
-    elif space.target == "vertex":
-        where = (f"You move the camera to one vertex of the 3D grid, labelled '(x; y; z)'. {axes} "
-                 f"The level z is a height above the table: {heights}; level 0 is the table itself and not "
-                 "allowed. The camera looks straight down from there.")
-        answer = "Reply with the vertex as 'vertex': '(x; y; z)'."
-    else:
-        where = (f"You move the camera to any point inside the 3D grid, given in grid units as "
-                 f"'point': [x, y, z] (fractions allowed, e.g. [1.5, 2, 2.5]). {axes} z is the level: "
-                 f"{heights}; points below z = 0.5 are on the table and not allowed. "
-                 "The camera looks straight down from there.")
-        answer = ""
-        if space.rotations:
-            step = int(round(space.rotation_deg))
-            turns = ["'rot_x_deg': +%d tilts the view away from the robot (towards the top of the home image), "
-                     "-%d towards the robot" % (step, step)]
-            if "y" in space.rotations:
-                turns.append("'rot_y_deg': +%d tilts the view to the left of the home image, -%d to the right"
-                             % (step, step))
-            answer = ("You may also rotate the camera by %d degrees: " % step + "; ".join(turns)
-                      + "; 0 keeps it looking straight down.")
-    return f"{where} {answer}".strip()
+        labels = _text("space_plane_labels_shown" if space.labels else "space_plane_labels_hidden")
+        return _text("space_plane", labels=labels, axes=axes, camera_height_m=f"{space.plane_camera_height:.2f}")
+    if space.target == "vertex":
+        return _text("space_vertex", axes=axes, heights=heights)
+    parts = [_text("space_point", axes=axes, heights=heights)]
+    if space.rotations:
+        step = int(round(space.rotation_deg))
+        turns = [_text("space_rotation_x", step_deg=step)]
+        if "y" in space.rotations:
+            turns.append(_text("space_rotation_y", step_deg=step))
+        parts.append(_text("space_rotations", step_deg=step, turns="; ".join(turns)))
+    return " ".join(parts)
+
+
+class _Reask(Enum):
+    """Why the policy is asked again; each reason has its feedback prompt ``feedback_<value>``."""
+
+    INVALID = "invalid"
+    REVISIT = "revisit"
+    UNREACHABLE = "unreachable"
+
+    def feedback(self, **variables: object) -> str:
+        return _text(f"feedback_{self.value}", **variables)
 
 
 def reply_models(space: ActionSpace, grid: Grid) -> tuple[type, type]:
@@ -226,10 +234,22 @@ def reply_models(space: ActionSpace, grid: Grid) -> tuple[type, type]:
     return policy_reply_model(**kwargs), one_call_reply_model(**kwargs)
 
 
+@dataclass(frozen=True)
+class _Ending:
+    """What an episode ended with, before scoring."""
+
+    steps: list[Step]
+    trajectory: np.ndarray
+    termination: str
+    answer: str
+    confidence: float
+    best_guess: str
+
+
 class _Agent:
     """The state of one episode (see :func:`run_episode`)."""
 
-    def __init__(self, world: SimWorld, client: VLMClient, config: AgentConfig, *,
+    def __init__(self, world: World, client: VLMClient, config: AgentConfig, *, query: str,
                  on_step: Callable[[Step], None] | None) -> None:
         self.world = world
         self.client = client
@@ -241,7 +261,6 @@ class _Agent:
         self.last_refusal: str | None = None
         self.on_step = on_step
         self.observer = EnhancedObserver(world.markers, self.grid) if self.grid is not None else None
-        query = world.scene.query
         self.query = query
         if self.grid is not None:
             self.policy_model, self.one_call_model = reply_models(self.space, self.grid)
@@ -287,7 +306,7 @@ class _Agent:
         pool = sorted(candidate_actions(self.space, self.grid),
                       key=lambda a: float(np.linalg.norm(np.asarray(a.position_base) - here)))
         for action in pool[:25]:
-            if self.knowledge.revisits(action) is None and self.world.plan_camera(action.camera_pose()).ok:
+            if self.knowledge.revisits(action) is None and self.world.check_camera(action.camera_pose()).ok:
                 return action
         return None
 
@@ -307,6 +326,7 @@ class _Agent:
     def _act(self, step: Step, home: Observation, first_reply=None) -> None:
         """Ask for an action (unless ``first_reply`` is one) until one is executed or the re-asks run out."""
         feedback = ""
+        reask: _Reask | None = None  # why the policy was last asked again
         reply = first_reply
         for attempt in range(1 + self.config.max_reasks):
             if reply is None:
@@ -320,14 +340,16 @@ class _Agent:
                 action = self._to_action(reply)
             except ActionError as error:
                 step.attempts.append(f"invalid: {error}")
-                feedback = f"Your last answer was not a valid action: {error}. Choose again."
+                reask = _Reask.INVALID
+                feedback = reask.feedback(error=error)
                 reply = None
                 continue
             earlier = self.knowledge.revisits(action)
-            if earlier is not None and attempt < self.config.max_reasks and not feedback.startswith("You were"):
+            # a revisit is questioned once in a row: asked again, the same choice stands
+            if earlier is not None and attempt < self.config.max_reasks and reask is not _Reask.REVISIT:
                 step.attempts.append(f"{action.describe()}: revisit of step {earlier.step}, asked again")
-                feedback = (f"You were already at {action.describe()} at step {earlier.step} and could not answer "
-                            "from there. Choose somewhere else, or the same again if you are sure.")
+                reask = _Reask.REVISIT
+                feedback = reask.feedback(action=action.describe(), step=earlier.step)
                 reply = None
                 continue
             if self._move(step, action):
@@ -337,15 +359,16 @@ class _Agent:
                 if alternative is not None and self._move(step, alternative):
                     step.attempts[-1] += f" (nearest reachable to {action.describe()})"
                     return
-            feedback = (f"The robot cannot go to {action.describe()}: {self.last_refusal}. "
-                        "Choose another position.")
+            reask = _Reask.UNREACHABLE
+            feedback = reask.feedback(action=action.describe(), reason=self.last_refusal)
             self.knowledge.note(f"{action.describe()} is not reachable ({self.last_refusal})")
             reply = None
         step.outcome = "no_action: re-asks exhausted"
 
     # -- the loop -------------------------------------------------------------------------------
 
-    def run(self) -> Episode:
+    def run(self) -> _Ending:
+        """Run the episode from where the camera is (home); what it ended with, unscored."""
         if self.observer is not None:
             self.observer.reset()
         home = self.world.observe()
@@ -394,9 +417,8 @@ class _Agent:
             obs = self.world.observe()
         if self.on_step is not None and steps[-1].outcome in ("answered", "no_active_perception", "max_iterations"):
             self.on_step(steps[-1])
-        return conclude(self.world, query=self.query, config=self.config, steps=steps, trajectory=trajectory,
-                        termination=termination, answer=final_answer, confidence=final_confidence,
-                        best_guess=best_answer, grid=self.grid)
+        return _Ending(steps=steps, trajectory=np.asarray(trajectory), termination=termination, answer=final_answer,
+                       confidence=final_confidence, best_guess=best_answer)
 
     def _enhance(self, step: Step) -> None:
         """The Enhanced Observation of the step's view: the grid drawn over it."""
@@ -433,7 +455,20 @@ class _Agent:
         ))
 
 
-def run_episode(world: SimWorld, client: VLMClient, config: AgentConfig = AgentConfig(), *,
-                on_step: Callable[[Step], None] | None = None) -> Episode:
-    """Run one AP-VLM episode in ``world`` with ``client`` answering; the world starts at home."""
-    return _Agent(world, client, config, on_step=on_step).run()
+def run_episode(world: World, client: VLMClient, config: AgentConfig = AgentConfig(), *, query: str,
+                truth: GroundTruth, on_step: Callable[[Step], None] | None = None) -> Episode:
+    """Run one AP-VLM episode in ``world`` with ``client`` answering; the world starts at home.
+
+    Args:
+        world: What the agent drives, camera at home.
+        client: The VLM (or a ground-truth backend) answering the analyzer and policy prompts.
+        config: How the agent runs.
+        query: The question to answer (the scene's query).
+        truth: Scores the finished episode (accepted answers, goal view); the agent never reads it.
+        on_step: Called with each step as it finishes.
+    """
+    agent = _Agent(world, client, config, query=query, on_step=on_step)
+    ending = agent.run()
+    return conclude(world, truth, query=query, config=config, steps=ending.steps, trajectory=ending.trajectory,
+                    termination=ending.termination, answer=ending.answer, confidence=ending.confidence,
+                    best_guess=ending.best_guess, grid=agent.grid)

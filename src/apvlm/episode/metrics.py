@@ -58,24 +58,24 @@ def oracle_hit(camera_path: np.ndarray, T_base_goal: np.ndarray, *, margin: floa
     return bool(np.min(np.linalg.norm(points - np.asarray(T_base_goal)[:3, 3], axis=1)) <= margin)
 
 
-def episode_metrics(world: Any, trajectory: np.ndarray, steps: list[Any]) -> dict[str, Any]:
+def episode_metrics(trajectory: np.ndarray, steps: list[Any], *, T_base_final: np.ndarray,
+                    T_base_goal: np.ndarray) -> dict[str, Any]:
     """The metrics dict of an episode, with the same keys and meaning as AP-VLM's.
 
     Args:
-        world: The world after the episode (its camera pose is the final one, and its goal view).
         trajectory: (N, 3) camera positions along the executed path [m], home first.
         steps: The episode's steps (:class:`apvlm.episode.loop.Step`; their calls and motions are counted).
+        T_base_final: (4, 4) the camera's pose at the end of the episode (OpenCV axes, base frame).
+        T_base_goal: (4, 4) the goal view, from the ground truth.
     """
     from apvlm.vlm.usage import UsageMeter
 
-    T_final = world.T_base_cam
-    T_goal = world.T_base_goal
     usage = UsageMeter.from_records(c for s in steps for c in s.calls)  # cache hits and replays bill nothing
     return {
         "tlp": total_length(trajectory),
-        "pe": position_error(T_final, T_goal),
-        "oe_deg": orientation_error_deg(T_final, T_goal),
-        "oracle_hit": oracle_hit(trajectory, T_goal),
+        "pe": position_error(T_base_final, T_base_goal),
+        "oe_deg": orientation_error_deg(T_base_final, T_base_goal),
+        "oracle_hit": oracle_hit(trajectory, T_base_goal),
         "iterations": len(steps),
         "moves": sum(1 for s in steps if s.action is not None),
         "vlm_calls": usage.calls,

@@ -85,7 +85,8 @@ def baseline_client(name: str, spec: str, world: SimWorld, *, seed: int = 0, nbv
         from apvlm.methods.ground_truth import GroundTruthTransport
 
         space = action_space(nbv_space)
-        transport = GroundTruthTransport(spec, world, space, make_grid(space, world.markers.reference.T_base_marker),
+        transport = GroundTruthTransport(spec, world, world, space=space,
+                                         grid=make_grid(space, world.markers.reference.T_base_marker),
                                          rng=np.random.default_rng(seed))
     return transport.client()
 
@@ -119,9 +120,10 @@ def run_method(name: str, world: SimWorld, client: VLMClient, config: AgentConfi
         from apvlm.methods.tgcsr import TGCSRConfig, run_tgcsr
 
         cfg = dataclasses.replace(tgcsr_config or TGCSRConfig(), confidence_threshold=config.confidence_threshold)
-        return run_tgcsr(world, client, cfg, llm_client=llm_client, on_step=on_step)
+        return run_tgcsr(world, client, cfg, query=world.scene.query, truth=world, llm_client=llm_client,
+                         on_step=on_step)
     from apvlm.methods.nbv import NBVConfig, run_nbv
 
     cfg = dataclasses.replace(nbv_config or NBVConfig(), confidence_threshold=config.confidence_threshold,
                               max_iterations=config.max_iterations)
-    return run_nbv(world, client, cfg, on_step=on_step)
+    return run_nbv(world, client, cfg, query=world.scene.query, truth=world, on_step=on_step)

@@ -1,6 +1,8 @@
 """Ground-truth policies for the simulator: the oracle (an upper bound) and random (a lower bound).
 
-Neither is a VLM and neither is ever named like one: they read the simulator's state.
+Neither is a VLM and neither is ever named like one: they read the simulator's ground truth
+(:class:`~apvlm.world.ground_truth.GroundTruth`) and check motions on the
+:class:`~apvlm.world.World` without moving.
 
 - The **oracle analyzer** answers exactly when the target is identifiable from the current view
   (its visible pixels pass the world's threshold), and then answers correctly.
@@ -22,8 +24,8 @@ from apvlm.episode.actions import Action, ActionSpace, candidate_actions
 from apvlm.perception.camera import project_points
 from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
-from apvlm.world.sim.render import SceneRenderer
-from apvlm.world.sim.world import SimWorld
+from apvlm.world.ground_truth import GroundTruth
+from apvlm.world.protocol import World
 
 __all__ = [
     "OracleAnalyzer",
@@ -50,41 +52,16 @@ class Choice:
 class OracleAnalyzer:
     """Answers from ground truth: identifiable or not, and then the scene's first accepted answer."""
 
-    def __init__(self, world: SimWorld) -> None:
-        self.world = world
+    def __init__(self, truth: GroundTruth) -> None:
+        self.truth = truth
 
     def analyze(self) -> tuple[bool, str, float, str]:
         """(answerable, answer, confidence, reasoning) for the current wrist-camera view."""
-        pixels = self.world.target_pixels()
-        need = self.world.answerable_pixels
+        pixels = self.truth.target_pixels()
+        need = self.truth.answerable_pixels
         if pixels >= need:
-            return True, self.world.scene.answers[0], 1.0, f"target covers {pixels} px (>= {need})"
+            return True, self.truth.scene.answers[0], 1.0, f"target covers {pixels} px (>= {need})"
         return False, "", 0.0, f"target covers {pixels} px (< {need})"
-
-
-class _Lookahead:
-    """Low-resolution segmentation renders from candidate poses."""
-
-    def __init__(self, world: SimWorld) -> None:
-        self.world = world
-        width = max(16, world.intrinsics.width // _LOOKAHEAD_SCALE)
-        height = max(16, world.intrinsics.height // _LOOKAHEAD_SCALE)
-        self.renderer = SceneRenderer(world.model, width=width, height=height)
-        self.scale = (world.intrinsics.width * world.intrinsics.height) / (width * height)
-        self.target_body = world.built.object_bodies[world.scene.target.name]
-        target = world.placement.by_name(world.scene.target.name)
-        self.target_centre = (target.T_base_obj @ np.array([0.0, 0.0, target.shape.half_height, 1.0]))[:3]
-
-    def pixels(self, T_base_cam: np.ndarray) -> int:
-        """Estimated full-resolution target pixels from ``T_base_cam``."""
-        _, _, in_image = project_points(self.target_centre[None], T_base_cam, self.world.intrinsics)
-        if not in_image[0]:  # skip the render: the target is out of view
-            return 0
-        bodies = self.renderer.body_ids(self.world.data, T_base_cam)
-        return int(round(np.count_nonzero(bodies == self.target_body) * self.scale))
-
-    def close(self) -> None:
-        self.renderer.close()
 
 
 def _unvisited(candidates: list[Action], knowledge: Knowledge) -> list[Action]:
@@ -94,27 +71,32 @@ def _unvisited(candidates: list[Action], knowledge: Knowledge) -> list[Action]:
 class OraclePolicy:
     """The best next view by ground-truth visibility (see the module docs)."""
 
-    def __init__(self, world: SimWorld, space: ActionSpace, grid: Grid) -> None:
+    def __init__(self, world: World, truth: GroundTruth, space: ActionSpace, grid: Grid) -> None:
         self.world = world
+        self.truth = truth
         self.space = space
         self.candidates = candidate_actions(space, grid)
-        self._lookahead = _Lookahead(world)
+        self._target_centre = truth.object_pose(truth.scene.target.name).centre_base
 
-    def close(self) -> None:
-        self._lookahead.close()
+    def _lookahead(self, T_base_cam: np.ndarray) -> int:
+        """Estimated full-resolution target pixels from ``T_base_cam``, from a low-resolution render."""
+        _, _, in_image = project_points(self._target_centre[None], T_base_cam, self.world.intrinsics)
+        if not in_image[0]:  # skip the render: the target is out of view
+            return 0
+        return self.truth.target_pixels(T_base_cam, downscale=_LOOKAHEAD_SCALE)
 
     def choose(self, knowledge: Knowledge) -> Choice:
-        need = self.world.answerable_pixels
+        need = self.truth.answerable_pixels
         here = self.world.T_base_cam[:3, 3]
         scored = []
         for action in _unvisited(self.candidates, knowledge):
-            pixels = self._lookahead.pixels(action.camera_pose())
+            pixels = self._lookahead(action.camera_pose())
             distance = float(np.linalg.norm(np.asarray(action.position_base) - here))
             turns = (action.rot_x_deg != 0) + (action.rot_y_deg != 0)
             scored.append((-min(pixels, need), round(distance, 6), turns, pixels, action))
         scored.sort(key=lambda s: s[:3])  # the view that suffices, nearest, with the fewest rotations
         for *_, pixels, action in scored[:_MAX_PLAN_CHECKS]:
-            if self.world.plan_camera(action.camera_pose()).ok:
+            if self.world.check_camera(action.camera_pose()).ok:
                 verdict = "identifiable" if pixels >= need else "the best view available"
                 return Choice(action, f"oracle: {action.describe()} shows the target over ~{pixels} px ({verdict})",
                               pixels)
@@ -124,20 +106,17 @@ class OraclePolicy:
 class RandomPolicy:
     """A uniformly random reachable, unvisited candidate."""
 
-    def __init__(self, world: SimWorld, space: ActionSpace, grid: Grid, rng: np.random.Generator) -> None:
+    def __init__(self, world: World, space: ActionSpace, grid: Grid, rng: np.random.Generator) -> None:
         self.world = world
         self.candidates = candidate_actions(space, grid)
         self.rng = rng
-
-    def close(self) -> None:
-        pass
 
     def choose(self, knowledge: Knowledge) -> Choice:
         pool = _unvisited(self.candidates, knowledge)
         order = self.rng.permutation(len(pool))
         for k in order[:_MAX_PLAN_CHECKS]:
             action = pool[int(k)]
-            if self.world.plan_camera(action.camera_pose()).ok:
+            if self.world.check_camera(action.camera_pose()).ok:
                 return Choice(action, f"random: {action.describe()}")
         return Choice(None, "random: no reachable unvisited candidate found")
 
@@ -147,17 +126,21 @@ class GroundTruthBackend:
 
     Subclasses implement ``send``. There is no key, nothing to retry and nothing to pay: the
     client built by :meth:`client` prices the backend's calls at zero.
+
+    Args:
+        kind: ``oracle`` or ``random``.
+        truth: The trial's ground truth the replies come from.
     """
 
     secrets: tuple[str, ...] = ()
     retries = False
 
-    def __init__(self, kind: str, world: SimWorld) -> None:
+    def __init__(self, kind: str, truth: GroundTruth) -> None:
         if kind not in ("oracle", "random"):
             raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
         self.backend = kind
         self.model = "ground-truth" if kind == "oracle" else "uniform"
-        self.world = world
+        self.truth = truth
 
     def client(self):
         """A :class:`~apvlm.vlm.VLMClient` for this backend, at zero cost."""
@@ -186,13 +169,22 @@ class GroundTruthTransport(GroundTruthBackend):
     records, replay and validation. The analyzer verdict is always the oracle's; the policy is
     the oracle's or, for ``random``, a random candidate. The images and prompt text it is sent
     are ignored (they are still hashed and recorded like any other call).
+
+    Args:
+        kind: ``oracle`` or ``random``.
+        world: The world the episode drives (where the camera is; motions are checked, never made).
+        truth: Its ground truth (target visibility, look-ahead renders, the accepted answers).
+        space: The episode's action space.
+        grid: Its grid (None for NAP).
+        rng: The random policy's choices.
     """
 
-    def __init__(self, kind: str, world: SimWorld, space: ActionSpace, grid: Grid | None, *,
+    def __init__(self, kind: str, world: World, truth: GroundTruth, *, space: ActionSpace, grid: Grid | None,
                  rng: np.random.Generator | None = None) -> None:
-        super().__init__(kind, world)
+        super().__init__(kind, truth)
+        self.world = world
         self.space = space
-        self.analyzer = OracleAnalyzer(world)
+        self.analyzer = OracleAnalyzer(truth)
         self._seen = Knowledge()
         self._grid = grid
         self._rng = rng if rng is not None else np.random.default_rng(0)
@@ -202,13 +194,9 @@ class GroundTruthTransport(GroundTruthBackend):
     def policy(self) -> OraclePolicy | RandomPolicy | None:
         """Built on first use: an analyzer-only run (NBV) never pays for the look-ahead renderer."""
         if self._policy is None and self._grid is not None and self.space.moves:
-            self._policy = (OraclePolicy(self.world, self.space, self._grid) if self.backend == "oracle"
+            self._policy = (OraclePolicy(self.world, self.truth, self.space, self._grid) if self.backend == "oracle"
                             else RandomPolicy(self.world, self.space, self._grid, self._rng))
         return self._policy
-
-    def close(self) -> None:
-        if self._policy is not None:
-            self._policy.close()
 
     def _action(self) -> dict | None:
         here = self.world.T_base_cam

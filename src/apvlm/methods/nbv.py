@@ -39,7 +39,8 @@ from apvlm.methods.voxels import Box, VoxelMap, ray_box_interval
 from apvlm.perception.camera import Intrinsics
 from apvlm.vlm import Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply
-from apvlm.world.sim.world import SimWorld
+from apvlm.world.ground_truth import GroundTruth
+from apvlm.world.protocol import World
 
 __all__ = ["NBVConfig", "ScoredView", "NextBestView", "region_of_interest", "run_nbv"]
 
@@ -105,19 +106,19 @@ class ScoredView:
                 f"{self.distance:.2f} m away")
 
 
-def region_of_interest(world: SimWorld, *, margin: float = 0.02) -> Box:
+def region_of_interest(truth: GroundTruth, *, margin: float = 0.02) -> Box:
     """The box whose unknown cells count: the target's host container, or the target itself.
 
     The object's own bounding cylinder (footprint radius, resting height) is posed by its
     placement and boxed in the base frame, so a tilted container gets a box that holds it.
 
     Args:
-        world: The world (its placement and scene).
+        truth: The ground truth (the scene's target and the objects' true poses).
         margin: Grown on every side [m]; the box never goes below the table.
     """
-    target = world.scene.target
-    placed = world.placement.by_name(target.inside or target.name)
-    r, h = placed.shape.footprint_radius, 2.0 * placed.shape.half_height
+    target = truth.scene.target
+    placed = truth.object_pose(target.inside or target.name)
+    r, h = placed.footprint_radius, 2.0 * placed.half_height
     local = np.array([[x, y, z, 1.0] for x in (-r, r) for y in (-r, r) for z in (0.0, h)])
     corners = (placed.T_base_obj @ local.T).T[:, :3]
     box = Box.around(corners, margin=margin)
@@ -173,15 +174,16 @@ class NextBestView:
     """The planner's state over one episode: the map, the region, the candidates.
 
     Args:
-        world: The world (its intrinsics, placement, and motion planner).
+        world: The world (its intrinsics, markers and bounds).
+        truth: The ground truth the region of interest comes from (where the queried object is).
         config: The baseline's configuration.
     """
 
-    def __init__(self, world: SimWorld, config: NBVConfig = NBVConfig()) -> None:
+    def __init__(self, world: World, truth: GroundTruth, config: NBVConfig = NBVConfig()) -> None:
         self.world = world
         self.config = config
         self.map = VoxelMap(Box(config.map_lo, config.map_hi), voxel_size=config.voxel_size)
-        self.roi = region_of_interest(world, margin=config.roi_margin)
+        self.roi = region_of_interest(truth, margin=config.roi_margin)
         self.roi_cells = int(self.map.cells_in(self.roi).size)
         space = action_space(config.action_space)
         grid = make_grid(space, world.markers.reference.T_base_marker)
@@ -225,8 +227,8 @@ class NextBestView:
         return False
 
 
-def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBVConfig(), *,
-            on_step: Callable[[Step], None] | None = None) -> Episode:
+def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVConfig(), *, query: str,
+            truth: GroundTruth, on_step: Callable[[Step], None] | None = None) -> Episode:
     """Run one information-gain next-best-view episode; the world starts at home.
 
     Args:
@@ -234,6 +236,9 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
         analyzer_client: The VLM whose Perception Analyzer judges each view (``oracle`` for
             ground truth).
         config: The baseline's configuration.
+        query: The question to answer.
+        truth: The ground truth: the region of interest (where the queried object is) and the
+            episode's scoring.
         on_step: Called with each step as it finishes.
 
     Returns:
@@ -241,8 +246,7 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
         ``answered``, ``max_iterations``, ``no_gain`` (no candidate reveals enough) or
         ``no_reachable_view``.
     """
-    planner = NextBestView(world, config)
-    query = world.scene.query
+    planner = NextBestView(world, truth, config)
     steps: list[Step] = []
     trajectory = [world.T_base_cam[:3, 3]]
     best_answer, best_confidence = "", 0.0
@@ -294,6 +298,7 @@ def run_nbv(world: SimWorld, analyzer_client: VLMClient, config: NBVConfig = NBV
         on_step(steps[-1])
     return conclude(
         world,
+        truth,
         query=query,
         config=AgentConfig(action_space="NBV", max_iterations=config.max_iterations,
                            confidence_threshold=config.confidence_threshold),

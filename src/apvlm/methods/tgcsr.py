@@ -42,7 +42,8 @@ from apvlm.core.geometry import look_at_rotation, make_transform
 from apvlm.methods.ground_truth import GroundTruthBackend
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, ReplyModel
-from apvlm.world.sim.world import HOME_POSITION, SimWorld, home_pose
+from apvlm.world.ground_truth import GroundTruth
+from apvlm.world.protocol import HOME_POSITION, World, home_pose
 
 __all__ = [
     "VIEW_NAMES",
@@ -138,19 +139,19 @@ _DESCRIPTIONS = {
 }
 
 
-def scene_centre(world: SimWorld, config: TGCSRConfig = TGCSRConfig()) -> np.ndarray:
-    """(2,) the (x, y) [m] the side cameras look at (see the module docs)."""
+def scene_centre(truth: GroundTruth, config: TGCSRConfig = TGCSRConfig()) -> np.ndarray:
+    """(2,) the (x, y) [m] the side cameras look at (see the module docs), from the objects' true poses."""
     if config.centre == "workspace":
         return np.asarray(config.workspace_centre, dtype=float)
-    tops = [p for p in world.placement.objects if p.spec.inside is None]
-    xy = np.array([p.T_base_obj[:2, 3] for p in tops])
-    r = np.array([p.shape.footprint_radius for p in tops])[:, None]
+    tops = [o for o in truth.objects() if o.inside is None]
+    xy = np.array([o.T_base_obj[:2, 3] for o in tops])
+    r = np.array([o.footprint_radius for o in tops])[:, None]
     return ((xy - r).min(axis=0) + (xy + r).max(axis=0)) / 2.0
 
 
-def fixed_views(world: SimWorld, config: TGCSRConfig = TGCSRConfig()) -> dict[str, np.ndarray]:
+def fixed_views(truth: GroundTruth, config: TGCSRConfig = TGCSRConfig()) -> dict[str, np.ndarray]:
     """The five fixed cameras' poses T_base_cam (4, 4), OpenCV axes, by name (:data:`VIEW_NAMES`)."""
-    c = scene_centre(world, config)
+    c = scene_centre(truth, config)
     h, d = config.camera_height, config.camera_distance
     look_at = np.array([c[0], c[1], h])
     eyes = {
@@ -176,14 +177,18 @@ _CONTEXT_TAG = re.compile(r"\[(top|front|back|left|right) camera\]")
 _CAMERA_LINE = re.compile(r"^Camera: (top|front|back|left|right)\b", re.MULTILINE)
 
 
-def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRConfig(), *,
-              llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode:
+def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig(), *, query: str,
+              truth: GroundTruth, llm_client: VLMClient | None = None,
+              on_step: Callable[[Step], None] | None = None) -> Episode:
     """Run one TGCSR episode; the arm stays at home.
 
     Args:
-        world: The world (its free camera renders the fixed views).
+        world: The world, camera at home (its pose is the episode's final one).
         client: The VLM: describes the top view and answers follow-up questions from views.
         config: The baseline's configuration.
+        query: The question to answer.
+        truth: The ground truth: renders the fixed views (free cameras, placed by the objects'
+            true poses) and scores the episode.
         llm_client: The language model that asks and answers; ``client`` when None.
         on_step: Called with each step as it finishes.
 
@@ -194,9 +199,8 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
         ``answered`` or ``not_answered``; the camera path is zero.
     """
     llm = llm_client if llm_client is not None else client
-    views = fixed_views(world, config)
+    views = fixed_views(truth, config)
     texts = _view_text(config)
-    query = world.scene.query
     views_list = "\n".join(f"- {name}: {texts[name]}" for name in VIEW_NAMES)
 
     def call(step: Step, who: VLMClient, request: Request) -> CallRecord:
@@ -204,7 +208,7 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
         step.calls.append(record)
         return record
 
-    top = world.render_view(views["top"])
+    top = truth.render_view(views["top"])
     step = Step(index=0, T_base_cam=views["top"], observation=top)
     steps = [step]
     record = call(step, client, Request("tgcsr_describe",
@@ -226,7 +230,7 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
             break
         if on_step is not None:
             on_step(steps[-1])
-        view = world.render_view(views[asked.view])
+        view = truth.render_view(views[asked.view])
         step = Step(index=round_, T_base_cam=views[asked.view], observation=view)
         steps.append(step)
         step.calls.append(record)
@@ -260,6 +264,7 @@ def run_tgcsr(world: SimWorld, client: VLMClient, config: TGCSRConfig = TGCSRCon
     trajectory = np.asarray([world.T_base_cam[:3, 3]])  # fixed cameras: the arm never moves
     return conclude(
         world,
+        truth,
         query=query,
         config=AgentConfig(action_space="TGCSR", max_iterations=config.max_rounds,
                            confidence_threshold=config.confidence_threshold),
@@ -292,26 +297,26 @@ class TGCSRGroundTruth(GroundTruthBackend):
 
     Args:
         kind: ``oracle`` or ``random``.
-        world: The world.
+        truth: The trial's ground truth.
         config: The run's TGCSR configuration (its cameras).
         rng: The random spec's choices.
     """
 
-    def __init__(self, kind: str, world: SimWorld, config: TGCSRConfig = TGCSRConfig(), *,
+    def __init__(self, kind: str, truth: GroundTruth, config: TGCSRConfig = TGCSRConfig(), *,
                  rng: np.random.Generator | None = None) -> None:
-        super().__init__(kind, world)
-        self.views = fixed_views(world, config)
+        super().__init__(kind, truth)
+        self.views = fixed_views(truth, config)
         self.rng = rng if rng is not None else np.random.default_rng(0)
-        self._pixels = {name: world.target_pixels(T) for name, T in self.views.items()}
+        self._pixels = {name: truth.target_pixels(T) for name, T in self.views.items()}
 
     def shows_target(self, view: str) -> bool:
-        """Whether the camera ``view`` shows the target by the world's threshold."""
-        return self._pixels[view] >= self.world.answerable_pixels
+        """Whether the camera ``view`` shows the target by the ground truth's threshold."""
+        return self._pixels[view] >= self.truth.answerable_pixels
 
     def _target_words(self) -> str:
-        target = self.world.scene.target
+        target = self.truth.scene.target
         where = f" inside the {target.inside}" if target.inside else ""
-        return f"a {self.world.scene.answers[0]}{where}"
+        return f"a {self.truth.scene.answers[0]}{where}"
 
     def send(self, conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float):
         from apvlm.vlm.conversation import RawReply
@@ -320,9 +325,9 @@ class TGCSRGroundTruth(GroundTruthBackend):
         asked = set(_CONTEXT_TAG.findall(text))
         seen = sorted(v for v in asked if self.shows_target(v))
         if schema_name == "TGCSRDescription":
-            pixels = self.world.visible_pixels(self.views["top"])
-            names = [f"a {self.world.scene.object(n).kind} ({n})" for n, px in pixels.items()
-                     if px > 0 and n != self.world.scene.target.name]
+            pixels = self.truth.visible_pixels(self.views["top"])
+            names = [f"a {self.truth.scene.object(n).kind} ({n})" for n, px in pixels.items()
+                     if px > 0 and n != self.truth.scene.target.name]
             description = "On the table: " + (", ".join(names) or "nothing recognisable") + "."
             if self.shows_target("top"):
                 description += f" There is {self._target_words()}."
@@ -338,7 +343,7 @@ class TGCSRGroundTruth(GroundTruthBackend):
                 else:
                     view = left[int(self.rng.integers(len(left)))]
                 reply = {"reasoning": f"ground truth: the {view} camera shows ~{self._pixels[view]} px of the target",
-                         "ready": False, "question": self.world.scene.query, "view": view}
+                         "ready": False, "question": self.truth.scene.query, "view": view}
         elif schema_name == "TGCSRViewAnswer":
             match = _CAMERA_LINE.search(text)
             view = match.group(1) if match else "top"
@@ -351,7 +356,7 @@ class TGCSRGroundTruth(GroundTruthBackend):
         elif schema_name == "TGCSRFinal":
             if seen:
                 reply = {"reasoning": f"the {seen[0]} camera shows it", "answerable": True,
-                         "answer": self.world.scene.answers[0], "confidence": 1.0}
+                         "answer": self.truth.scene.answers[0], "confidence": 1.0}
             else:
                 reply = {"reasoning": "no camera shows it", "answerable": False, "answer": "", "confidence": 0.0}
         else:

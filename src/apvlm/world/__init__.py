@@ -1,5 +1,12 @@
-"""Worlds the agent acts in: the MuJoCo simulation (``apvlm.world.sim``) and real arms."""
+"""Worlds the agent acts in: the MuJoCo simulation (``apvlm.world.sim``) and real arms.
 
-from apvlm.world.protocol import Motion, Observation, World
+:class:`World` is what the agent drives, :class:`GroundTruth` what only the oracle, the metrics
+and the baselines read, and :func:`check_world` holds an implementation to the contract.
+"""
 
-__all__ = ["Motion", "Observation", "World"]
+from apvlm.world.check import WorldCheckError, check_world
+from apvlm.world.ground_truth import GroundTruth, ObjectPose
+from apvlm.world.protocol import Motion, Observation, PlanCheck, WorkspaceBounds, World
+
+__all__ = ["GroundTruth", "Motion", "ObjectPose", "Observation", "PlanCheck", "WorkspaceBounds", "World",
+           "WorldCheckError", "check_world"]

@@ -1,4 +1,11 @@
-"""What every world (simulated or real) gives the agent: observations and camera motions."""
+"""What every world (simulated or real) gives the agent: observations, camera motions and checks.
+
+The agent (:mod:`apvlm.episode.loop`) drives a :class:`World` and nothing else: it looks,
+checks and moves the camera, reads the camera pose, anchors its grid on the marker layout and
+starts from home. What only the simulator can know (target visibility, the goal view) is the
+separate :class:`~apvlm.world.ground_truth.GroundTruth` protocol. :func:`apvlm.world.check.check_world`
+holds an implementation to this contract.
+"""
 
 from __future__ import annotations
 
@@ -7,9 +14,19 @@ from typing import Protocol
 
 import numpy as np
 
+from apvlm.core.geometry import look_down_rotation, make_transform
 from apvlm.perception.camera import Intrinsics
+from apvlm.perception.markers import MarkerLayout
 
-__all__ = ["Observation", "Motion", "World"]
+__all__ = ["HOME_POSITION", "home_pose", "Observation", "Motion", "PlanCheck", "WorkspaceBounds", "World"]
+
+HOME_POSITION = (-0.1, 0.3, 0.8)
+"""The paper's home camera position [m, base frame]; the home view looks straight down from it."""
+
+
+def home_pose(position: tuple[float, float, float] = HOME_POSITION) -> np.ndarray:
+    """T_base_cam (4, 4) of a home view: at ``position`` [m], looking straight down."""
+    return make_transform(look_down_rotation(), position)
 
 
 @dataclass(frozen=True)
@@ -51,19 +68,74 @@ class Motion:
     duration: float
 
 
+@dataclass(frozen=True)
+class PlanCheck:
+    """Whether the camera could move to a target from where it is, found without moving.
+
+    Attributes:
+        ok: :meth:`World.move_camera` to the target would succeed.
+        reason: ``None`` when ok, else why it would be refused (the same words as
+            :attr:`Motion.reason`).
+    """
+
+    ok: bool
+    reason: str | None = None
+
+
+@dataclass(frozen=True)
+class WorkspaceBounds:
+    """The box [m, base frame] the camera is allowed in; targets outside are refused."""
+
+    lo: tuple[float, float, float] = (-0.75, -0.3, 0.03)
+    hi: tuple[float, float, float] = (0.75, 0.95, 1.0)
+
+    def contains(self, point: np.ndarray) -> bool:
+        """Whether ``point`` (3,) [m, base frame] lies inside the box (faces included)."""
+        return bool(np.all(point >= np.asarray(self.lo)) and np.all(point <= np.asarray(self.hi)))
+
+
 class World(Protocol):
-    """The interface the agent drives; implemented by the simulator and by real robots."""
+    """The interface the agent drives; implemented by the simulator and by real robots.
+
+    Attributes:
+        intrinsics: The wrist camera's intrinsics (its images are ``intrinsics.height`` x
+            ``intrinsics.width``).
+        markers: The marker layout on the table; the grid is anchored on ``markers.reference``.
+        bounds: Where the camera may go; :meth:`move_camera` refuses targets outside.
+        T_base_home: (4, 4) camera pose of the home view (OpenCV axes, base frame), where every
+            episode starts.
+    """
 
     intrinsics: Intrinsics
+    markers: MarkerLayout
+    bounds: WorkspaceBounds
+    T_base_home: np.ndarray
+
+    @property
+    def T_base_cam(self) -> np.ndarray:
+        """The camera pose now: (4, 4), OpenCV axes, base frame."""
+        ...
 
     def observe(self) -> Observation:
         """Take an image from where the camera is now."""
         ...
 
+    def check_camera(self, T_base_cam: np.ndarray) -> PlanCheck:
+        """Whether :meth:`move_camera` to ``T_base_cam`` (4, 4) would succeed; the arm does not move."""
+        ...
+
     def move_camera(self, T_base_cam: np.ndarray) -> Motion:
-        """Move the camera to ``T_base_cam`` (4, 4), OpenCV axes, base frame; refuses unsafe targets."""
+        """Move the camera to ``T_base_cam`` (4, 4), OpenCV axes, base frame.
+
+        Unsafe or unreachable targets are refused with ``Motion(ok=False, reason=...)`` and the
+        arm stays where it is; a refusal is never an exception.
+        """
         ...
 
     def go_home(self) -> Motion:
-        """Move the camera to the home view."""
+        """Move the camera to the home view :attr:`T_base_home`."""
+        ...
+
+    def close(self) -> None:
+        """Release the world's resources (renderers, robot and camera connections)."""
         ...

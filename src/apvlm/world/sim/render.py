@@ -25,6 +25,7 @@ class SceneRenderer:
 
     def __init__(self, model: mujoco.MjModel, *, width: int, height: int) -> None:
         self.model = model
+        self.width, self.height = width, height
         self._renderer = mujoco.Renderer(model, height=height, width=width)
         self._free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, FREE_CAMERA)
         self._wrist = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)

@@ -4,24 +4,25 @@ The arm is moved kinematically along checked joint paths (no dynamics: the paper
 between viewpoints and stop before each image). Every episode starts with the camera at the home
 view, position (-0.1, 0.3, 0.8) looking straight down, as in the paper.
 
-Ground truth, for metrics and the oracle: the pixel count of each object in segmentation renders
-and the scene's goal view. A target counts as *identifiable* from a view when at least
+It is both a :class:`~apvlm.world.World` (what the agent drives) and a
+:class:`~apvlm.world.ground_truth.GroundTruth` (what the oracle, the metrics and the baselines
+read): the pixel count of each object in segmentation renders, the placed objects and the
+scene's goal view. A target counts as *identifiable* from a view when at least
 ``answerable_fraction`` of the image's pixels (0.5 %, 1536 px at 640 x 480) show it.
 """
 
 from __future__ import annotations
-
-from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
 from apvlm.perception.camera import Intrinsics
 from apvlm.core.errors import ConfigError
-from apvlm.core.geometry import look_down_rotation, make_transform, path_length
+from apvlm.core.geometry import path_length
 from apvlm.perception.markers import MarkerLayout, default_layout
 from apvlm.core.scene import Scene
-from apvlm.world.protocol import Motion, Observation
+from apvlm.world.ground_truth import ObjectPose
+from apvlm.world.protocol import HOME_POSITION, Motion, Observation, PlanCheck, WorkspaceBounds, home_pose
 from apvlm.world.sim.builder import BuiltModel, build_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan
@@ -29,25 +30,7 @@ from apvlm.world.sim.placement import Placement, place_scene
 from apvlm.world.sim.render import SceneRenderer
 from apvlm.world.sim.robots import CameraConfig, robot_spec, with_mount
 
-__all__ = ["HOME_POSITION", "WorkspaceBounds", "SimWorld", "home_pose"]
-
-HOME_POSITION = (-0.1, 0.3, 0.8)
-
-
-def home_pose(position: tuple[float, float, float] = HOME_POSITION) -> np.ndarray:
-    """T_base_cam (4, 4) of the home view: at ``position`` [m], looking straight down."""
-    return make_transform(look_down_rotation(), position)
-
-
-@dataclass(frozen=True)
-class WorkspaceBounds:
-    """The box [m, base frame] the camera is allowed in; targets outside are refused."""
-
-    lo: tuple[float, float, float] = (-0.75, -0.3, 0.03)
-    hi: tuple[float, float, float] = (0.75, 0.95, 1.0)
-
-    def contains(self, point: np.ndarray) -> bool:
-        return bool(np.all(point >= np.asarray(self.lo)) and np.all(point <= np.asarray(self.hi)))
+__all__ = ["SimWorld"]
 
 
 class SimWorld:
@@ -97,6 +80,7 @@ class SimWorld:
         self.data = mujoco.MjData(self.model)
         self.planner = MotionPlanner(self.built)
         self.renderer = SceneRenderer(self.model, width=camera.width, height=camera.height)
+        self._lookahead: dict[int, SceneRenderer] = {}  # by downscale, built on first use
         self.T_base_home = home_pose(home_position)
         home = self.planner.solve(self.T_base_home, q_start=self.planner.home_q, rng=self._rng)
         if not home.ok:
@@ -124,12 +108,15 @@ class SimWorld:
         return self.planner.camera_pose(self.data.qpos)
 
     @property
-    def T_base_goal(self) -> np.ndarray | None:
+    def T_base_goal(self) -> np.ndarray:
         """The scene's goal view for this trial (4, 4), OpenCV axes."""
         return self.placement.T_base_goal
 
     def close(self) -> None:
         self.renderer.close()
+        for renderer in self._lookahead.values():
+            renderer.close()
+        self._lookahead.clear()
 
     def __enter__(self) -> "SimWorld":
         return self
@@ -173,26 +160,67 @@ class SimWorld:
         """Pixels the target must cover to count as identifiable."""
         return int(np.ceil(self.answerable_fraction * self.intrinsics.width * self.intrinsics.height))
 
-    def target_pixels(self, T_base_cam: np.ndarray | None = None) -> int:
-        """Pixels showing the scene's target object."""
-        return self.visible_pixels(T_base_cam)[self.scene.target.name]
+    def target_pixels(self, T_base_cam: np.ndarray | None = None, *, downscale: int = 1) -> int:
+        """Pixels showing the scene's target object, from the wrist camera or from ``T_base_cam``.
+
+        With ``downscale`` k > 1: counted in a render of (W // k) x (H // k) px (at least 16 x 16)
+        from ``T_base_cam`` and scaled back to the full resolution, rounded.
+        """
+        if downscale < 1:
+            raise ConfigError(f"downscale must be at least 1, got {downscale}")
+        if downscale == 1:
+            return self.visible_pixels(T_base_cam)[self.scene.target.name]
+        renderer = self._lookahead.get(downscale)
+        if renderer is None:
+            width = max(16, self.intrinsics.width // downscale)
+            height = max(16, self.intrinsics.height // downscale)
+            renderer = self._lookahead[downscale] = SceneRenderer(self.model, width=width, height=height)
+        scale = (self.intrinsics.width * self.intrinsics.height) / (renderer.width * renderer.height)
+        bodies = renderer.body_ids(self.data, T_base_cam)
+        target = self.built.object_bodies[self.scene.target.name]
+        return int(round(np.count_nonzero(bodies == target) * scale))
 
     def target_identifiable(self, T_base_cam: np.ndarray | None = None) -> bool:
         """Ground truth: the target covers at least :attr:`answerable_pixels` from this view."""
         return self.target_pixels(T_base_cam) >= self.answerable_pixels
 
+    def objects(self) -> tuple[ObjectPose, ...]:
+        """Every object as placed for this trial, in the scene file's order."""
+        return tuple(self.object_pose(o.spec.name) for o in self.placement.objects)
+
+    def object_pose(self, name: str) -> ObjectPose:
+        """The object called ``name`` as placed for this trial."""
+        placed = self.placement.by_name(name)
+        return ObjectPose(name=name, inside=placed.spec.inside, T_base_obj=placed.T_base_obj,
+                          footprint_radius=placed.shape.footprint_radius, half_height=placed.shape.half_height)
+
     # -- motion ---------------------------------------------------------------------------------
 
     def plan_camera(self, T_base_cam: np.ndarray) -> Plan:
-        """Plan without moving: IK, limits and collisions along the path."""
+        """Plan without moving: IK, limits and collisions along the path (not the bounds)."""
         return self.planner.plan(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=self._rng)
+
+    def _outside(self, T_base_cam: np.ndarray) -> str | None:
+        position = T_base_cam[:3, 3]
+        if self.bounds.contains(position):
+            return None
+        return f"outside workspace: camera position {np.round(position, 3).tolist()} m"
+
+    def check_camera(self, T_base_cam: np.ndarray) -> PlanCheck:
+        """Whether :meth:`move_camera` to ``T_base_cam`` would succeed: bounds, IK, collisions; no motion."""
+        T_base_cam = np.asarray(T_base_cam, dtype=float)
+        outside = self._outside(T_base_cam)
+        if outside is not None:
+            return PlanCheck(False, outside)
+        plan = self.plan_camera(T_base_cam)
+        return PlanCheck(plan.ok, plan.reason)
 
     def move_camera(self, T_base_cam: np.ndarray) -> Motion:
         """Move the camera to ``T_base_cam`` when it is inside the bounds, reachable and collision-free."""
         T_base_cam = np.asarray(T_base_cam, dtype=float)
-        position = T_base_cam[:3, 3]
-        if not self.bounds.contains(position):
-            return self._refused(f"outside workspace: camera position {np.round(position, 3).tolist()} m")
+        outside = self._outside(T_base_cam)
+        if outside is not None:
+            return self._refused(outside)
         plan = self.plan_camera(T_base_cam)
         if not plan.ok:
             return self._refused(plan.reason)
