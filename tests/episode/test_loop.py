@@ -102,3 +102,39 @@ def test_random_policy_moves_within_the_space():
     assert len(moves) == 3
     for action in moves:
         assert action.vertex is not None and action.rot_x_deg == 0 and action.rot_y_deg == 0
+
+
+class _Only:
+    """A view of a world with only the members of one protocol; anything else is an AttributeError."""
+
+    def __init__(self, world, protocol):
+        self._world = world
+        self._allowed = set(getattr(protocol, "__annotations__", {})) | {
+            n for n in vars(protocol) if not n.startswith("_")}
+        self.used: set[str] = set()
+
+    def __getattr__(self, name):
+        if name not in self._allowed:
+            raise AttributeError(f"{name} is not part of the protocol")
+        self.used.add(name)
+        return getattr(self._world, name)
+
+
+@pytest.mark.parametrize("space", ["3Dx", "2DA"])
+def test_agent_and_oracle_use_only_the_protocols_and_the_agent_never_the_truth(space):
+    from apvlm.episode.actions import action_space, make_grid
+    from apvlm.methods.ground_truth import GroundTruthTransport
+    from apvlm.world import GroundTruth, World
+
+    with SimWorld(load_scene("tin_upright"), "panda", seed=0) as sim:
+        world, truth = _Only(sim, World), _Only(sim, GroundTruth)
+        cfg = AgentConfig(action_space=space)
+        s = action_space(space)
+        client = GroundTruthTransport("oracle", world, truth, space=s,
+                                      grid=make_grid(s, world.markers.reference.T_base_marker)).client()
+        scoring = _Only(sim, GroundTruth)
+        episode = run_episode(world, client, cfg, query=sim.scene.query, truth=scoring)
+        assert episode.success and episode.termination == "answered"
+        assert {"observe", "move_camera", "check_camera", "markers", "T_base_cam"} <= world.used
+        assert {"target_pixels", "answerable_pixels"} <= truth.used
+        assert scoring.used == {"scene", "T_base_goal"}  # the loop reads the truth only to score

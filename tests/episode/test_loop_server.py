@@ -87,3 +87,21 @@ def test_an_answer_below_the_threshold_is_no_success(server, world):
     assert episode.termination == "max_iterations"
     assert not episode.success and episode.answer == "" and episode.confidence == 0.0
     assert episode.best_guess == "a small green cube"
+
+
+def _prompt_text(post):
+    content = post.body["messages"][0]["content"]
+    return " ".join(p.get("text", "") for p in content) if isinstance(content, list) else content
+
+
+def test_a_revisit_is_questioned_once_then_the_choice_stands(server, world):
+    world.go_home()
+    server.script = [_analyzer(False), _policy("(2; 2; 3)"), _analyzer(False), _policy("(2; 2; 3)"),
+                     _policy("(2; 2; 3)"), _analyzer(True, "a small green cube", 0.9)]
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query,
+                          truth=world)
+    assert episode.success and len(server.posts) == 6
+    assert episode.steps[1].attempts == ["(2; 2; 3): revisit of step 1, asked again", "(2; 2; 3): moved"]
+    feedback = ("You were already at (2; 2; 3) at step 1 and could not answer from there. Choose somewhere else, "
+                "or the same again if you are sure.")
+    assert feedback not in _prompt_text(server.posts[3]) and feedback in _prompt_text(server.posts[4])
