@@ -7,7 +7,7 @@ changes every policy prompt (and what a recorded run replays against), so it mus
 import pytest
 
 from apvlm.episode.actions import action_space, make_grid
-from apvlm.episode.loop import describe_action_space
+from apvlm.episode.wording import describe_action_space
 from apvlm.perception.markers import default_layout
 
 AXES = ("The grid's x index runs from 0 to 3 across the table (left to right in the home view), its y index from 0 "
@@ -39,3 +39,21 @@ def test_action_space_text_is_unchanged(name):
     space = action_space(name)
     grid = make_grid(space, default_layout().reference.T_base_marker)
     assert describe_action_space(space, grid) == EXPECTED[name]
+
+
+def test_knowledge_text_is_unchanged():
+    from apvlm.episode.knowledge import Knowledge, Visit
+
+    knowledge = Knowledge()
+    assert knowledge.render() == "Nothing yet."
+    knowledge.add(Visit(0, "home", (-0.1, 0.3, 0.8), answerable=False, reasoning="only the rim"))
+    knowledge.add(Visit(1, "(1.5; 1; 2.5) rot x +35 rot y +35", (0.0, 0.3, 0.25), rot_x_deg=35, rot_y_deg=35,
+                        answerable=True, answer="a cube", confidence=0.4, reasoning="green, small"))
+    knowledge.add(Visit(2, "(2; 2; 3)", (0.1, 0.5, 0.3)))
+    knowledge.note("(2; 2; 1) is not reachable (collision at goal: camera_housing|tin)")
+    assert knowledge.render() == (
+        "- step 0, at home: could not answer; only the rim\n"
+        "- step 1, at (1.5; 1; 2.5) rot x +35 rot y +35, rotated x +35 deg, rotated y +35 deg: could answer "
+        "('a cube', confidence 0.40); green, small\n"
+        "- step 2, at (2; 2; 3)\n"
+        "- note: (2; 2; 1) is not reachable (collision at goal: camera_housing|tin)")

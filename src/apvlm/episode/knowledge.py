@@ -1,7 +1,8 @@
 """The agent's Knowledge (the paper's kappa): where it has been and what it concluded there.
 
 It is rendered into the policy's prompt (so the model does not go back where it learnt nothing)
-and its visited positions are drawn on the overlay. A revisit is flagged to the model.
+and its visited positions are drawn on the overlay. A revisit is flagged to the model. Its
+wording is in the ``knowledge_*`` prompt fragments.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from apvlm.episode.actions import Action
+from apvlm.episode.wording import fragment
 
 __all__ = ["Visit", "Knowledge"]
 
@@ -73,20 +75,20 @@ class Knowledge:
         return np.array([v.position_base for v in self.visits], dtype=float).reshape(-1, 3)
 
     def render(self) -> str:
-        """The Knowledge as prompt text."""
+        """The Knowledge as prompt text (``knowledge_*`` fragments, see :mod:`apvlm.episode.wording`)."""
         if not self.visits:
-            return "Nothing yet."
+            return fragment("knowledge_empty")
         lines = []
         for v in self.visits:
-            rot = "".join(f", rotated {a} {d:+d} deg" for a, d in (("x", v.rot_x_deg), ("y", v.rot_y_deg)) if d)
-            seen = ""
+            rotations = "".join(fragment("knowledge_rotation", axis=a, angle_deg=f"{d:+d}")
+                                for a, d in (("x", v.rot_x_deg), ("y", v.rot_y_deg)) if d)
+            verdict = ""
             if v.answerable is not None:
-                verdict = "could answer" if v.answerable else "could not answer"
-                seen = f": {verdict}"
+                verdict = fragment("knowledge_answerable" if v.answerable else "knowledge_not_answerable")
                 if v.answer:
-                    seen += f" ('{v.answer}', confidence {v.confidence:.2f})"
+                    verdict += fragment("knowledge_answer", answer=v.answer, confidence=f"{v.confidence:.2f}")
                 if v.reasoning:
-                    seen += f"; {v.reasoning}"
-            lines.append(f"- step {v.step}, at {v.where}{rot}{seen}")
-        lines += [f"- note: {n}" for n in self.notes]
+                    verdict += fragment("knowledge_reasoning", reasoning=v.reasoning)
+            lines.append(fragment("knowledge_visit", step=v.step, where=v.where, rotations=rotations, verdict=verdict))
+        lines += [fragment("knowledge_note", note=n) for n in self.notes]
         return "\n".join(lines)

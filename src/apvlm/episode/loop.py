@@ -18,15 +18,14 @@ call ends the iteration's motion (the camera stays) and the loop goes on.
 
 The agent drives a :class:`~apvlm.world.World` only. The episode is scored afterwards
 (:func:`conclude`) against a :class:`~apvlm.world.ground_truth.GroundTruth` the agent never sees.
-The English the policy reads (the action space, the re-ask feedback) lives in packaged prompt
-files (``space_*.txt``, ``feedback_*.txt``), filled like any prompt.
+The English the policy reads (the action space, the re-ask feedback, the Knowledge) lives in
+packaged prompt fragments (:mod:`apvlm.episode.wording`).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Any, Literal
 
 import numpy as np
@@ -44,8 +43,9 @@ from apvlm.core.errors import ConfigError
 from apvlm.episode.metrics import episode_metrics
 from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
+from apvlm.episode.wording import Reask, describe_action_space, fragment
 from apvlm.perception.overlay import EnhancedObserver
-from apvlm.vlm import CallRecord, Request, VLMClient, load_prompt
+from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import Observation, World
@@ -56,7 +56,6 @@ __all__ = [
     "Episode",
     "conclude",
     "run_episode",
-    "describe_action_space",
     "reply_models",
 ]
 
@@ -185,42 +184,6 @@ def conclude(world: World, truth: GroundTruth, *, query: str, config: AgentConfi
     )
 
 
-def _text(name: str, **variables: object) -> str:
-    """The packaged prompt fragment ``name`` filled with ``variables``, without its final newline."""
-    return load_prompt(name).render({k: str(v) for k, v in variables.items()}).removesuffix("\n")
-
-
-def describe_action_space(space: ActionSpace, grid: Grid) -> str:
-    """The action space explained to the policy (prompt variable ``$action_space``)."""
-    nx, ny, nz = grid.shape
-    heights = ", ".join(f"{k} = {h:.2f} m" for k, h in enumerate(grid.heights_base))
-    axes = _text("space_axes", x_max=nx - 1, y_max=ny - 1, spacing_m=f"{grid.spec.spacing_xy:.2f}")
-    if space.grid == "2D":
-        labels = _text("space_plane_labels_shown" if space.labels else "space_plane_labels_hidden")
-        return _text("space_plane", labels=labels, axes=axes, camera_height_m=f"{space.plane_camera_height:.2f}")
-    if space.target == "vertex":
-        return _text("space_vertex", axes=axes, heights=heights)
-    parts = [_text("space_point", axes=axes, heights=heights)]
-    if space.rotations:
-        step = int(round(space.rotation_deg))
-        turns = [_text("space_rotation_x", step_deg=step)]
-        if "y" in space.rotations:
-            turns.append(_text("space_rotation_y", step_deg=step))
-        parts.append(_text("space_rotations", step_deg=step, turns="; ".join(turns)))
-    return " ".join(parts)
-
-
-class _Reask(Enum):
-    """Why the policy is asked again; each reason has its feedback prompt ``feedback_<value>``."""
-
-    INVALID = "invalid"
-    REVISIT = "revisit"
-    UNREACHABLE = "unreachable"
-
-    def feedback(self, **variables: object) -> str:
-        return _text(f"feedback_{self.value}", **variables)
-
-
 def reply_models(space: ActionSpace, grid: Grid) -> tuple[type, type]:
     """The (policy, one-call) reply models of a moving action space: only the fields it allows,
     the vertex labels the camera may go to, or the cube's bounds in grid units."""
@@ -326,7 +289,7 @@ class _Agent:
     def _act(self, step: Step, home: Observation, first_reply=None) -> None:
         """Ask for an action (unless ``first_reply`` is one) until one is executed or the re-asks run out."""
         feedback = ""
-        reask: _Reask | None = None  # why the policy was last asked again
+        reask: Reask | None = None  # why the policy was last asked again
         reply = first_reply
         for attempt in range(1 + self.config.max_reasks):
             if reply is None:
@@ -340,15 +303,15 @@ class _Agent:
                 action = self._to_action(reply)
             except ActionError as error:
                 step.attempts.append(f"invalid: {error}")
-                reask = _Reask.INVALID
+                reask = Reask.INVALID
                 feedback = reask.feedback(error=error)
                 reply = None
                 continue
             earlier = self.knowledge.revisits(action)
             # a revisit is questioned once in a row: asked again, the same choice stands
-            if earlier is not None and attempt < self.config.max_reasks and reask is not _Reask.REVISIT:
+            if earlier is not None and attempt < self.config.max_reasks and reask is not Reask.REVISIT:
                 step.attempts.append(f"{action.describe()}: revisit of step {earlier.step}, asked again")
-                reask = _Reask.REVISIT
+                reask = Reask.REVISIT
                 feedback = reask.feedback(action=action.describe(), step=earlier.step)
                 reply = None
                 continue
@@ -359,9 +322,10 @@ class _Agent:
                 if alternative is not None and self._move(step, alternative):
                     step.attempts[-1] += f" (nearest reachable to {action.describe()})"
                     return
-            reask = _Reask.UNREACHABLE
+            reask = Reask.UNREACHABLE
             feedback = reask.feedback(action=action.describe(), reason=self.last_refusal)
-            self.knowledge.note(f"{action.describe()} is not reachable ({self.last_refusal})")
+            self.knowledge.note(fragment("knowledge_unreachable", action=action.describe(),
+                                         reason=self.last_refusal))
             reply = None
         step.outcome = "no_action: re-asks exhausted"
 
@@ -444,7 +408,7 @@ class _Agent:
         analysis = step.analysis
         self.knowledge.add(Visit(
             step=step.index,
-            where=arrived_by.describe() if arrived_by else "home",
+            where=arrived_by.describe() if arrived_by else fragment("knowledge_home"),
             position_base=tuple(float(c) for c in obs.T_base_cam[:3, 3]),
             rot_x_deg=arrived_by.rot_x_deg if arrived_by else 0,
             rot_y_deg=arrived_by.rot_y_deg if arrived_by else 0,
