@@ -28,7 +28,7 @@ from apvlm.core.errors import ConfigError
 if TYPE_CHECKING:
     from apvlm.episode.loop import AgentConfig, Episode, Step
     from apvlm.vlm import VLMClient
-    from apvlm.world.sim.world import SimWorld
+    from apvlm.world.ground_truth import WorldWithTruth
 
 __all__ = ["BASELINES", "is_baseline", "run_method", "baseline_client",
            "run_tgcsr", "TGCSRConfig", "run_nbv", "NBVConfig"]
@@ -57,7 +57,7 @@ def _check(name: str) -> None:
         raise ConfigError(f"unknown baseline {name!r}; choose one of {' '.join(BASELINES)}")
 
 
-def baseline_client(name: str, spec: str, world: SimWorld, *, seed: int = 0, nbv_space: str = "3Dx",
+def baseline_client(name: str, spec: str, world: WorldWithTruth, *, seed: int = 0, nbv_space: str = "3Dx",
                     tgcsr_config: Any = None) -> VLMClient | None:
     """The client a baseline needs for a ground-truth spec; ``None`` for any other spec.
 
@@ -91,7 +91,7 @@ def baseline_client(name: str, spec: str, world: SimWorld, *, seed: int = 0, nbv
     return transport.client()
 
 
-def run_method(name: str, world: SimWorld, client: VLMClient, config: AgentConfig, *,
+def run_method(name: str, world: WorldWithTruth, client: VLMClient, config: AgentConfig, *,
                llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None,
                tgcsr_config: Any = None, nbv_config: Any = None) -> Episode:
     """Run one episode of the baseline ``name`` with the command line's agent configuration.

@@ -5,8 +5,8 @@ and the baselines read, and :func:`check_world` holds an implementation to the c
 """
 
 from apvlm.world.check import WorldCheckError, check_world
-from apvlm.world.ground_truth import GroundTruth, ObjectPose
+from apvlm.world.ground_truth import GroundTruth, ObjectPose, WorldWithTruth
 from apvlm.world.protocol import Motion, Observation, PlanCheck, WorkspaceBounds, World
 
 __all__ = ["GroundTruth", "Motion", "ObjectPose", "Observation", "PlanCheck", "WorkspaceBounds", "World",
-           "WorldCheckError", "check_world"]
+           "WorldCheckError", "WorldWithTruth", "check_world"]

@@ -238,8 +238,10 @@ def _same_observation(a: Observation, b: Observation) -> str | None:
     """What differs between two observations, or None."""
     if not np.array_equal(a.rgb, b.rgb):
         return f"rgb differs in {int(np.count_nonzero(np.any(a.rgb != b.rgb, axis=-1)))} px"
-    if (a.depth is None) != (b.depth is None) or (a.depth is not None and not np.array_equal(a.depth, b.depth,
-                                                                                               equal_nan=True)):
+    if a.depth is None or b.depth is None:
+        if a.depth is not b.depth:
+            return "one has depth and the other none"
+    elif not np.array_equal(a.depth, b.depth, equal_nan=True):
         return "depth differs"
     if not np.array_equal(a.T_base_cam, b.T_base_cam):
         return "T_base_cam differs"

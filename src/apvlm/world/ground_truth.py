@@ -17,9 +17,9 @@ from typing import Protocol
 import numpy as np
 
 from apvlm.core.scene import Scene
-from apvlm.world.protocol import Observation
+from apvlm.world.protocol import Observation, World
 
-__all__ = ["ObjectPose", "GroundTruth"]
+__all__ = ["ObjectPose", "GroundTruth", "WorldWithTruth"]
 
 
 @dataclass(frozen=True)
@@ -98,3 +98,11 @@ class GroundTruth(Protocol):
         For fixed baseline cameras and look-ahead; the arm does not move (and may be in view).
         """
         ...
+
+
+class WorldWithTruth(World, GroundTruth, Protocol):
+    """A world that is also its own ground truth, as the simulator is.
+
+    What the place that builds worlds hands out; code that runs an episode passes the one object
+    as the ``world`` the agent drives and as the ``truth`` that scores it.
+    """

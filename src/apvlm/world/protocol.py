@@ -26,7 +26,7 @@ HOME_POSITION = (-0.1, 0.3, 0.8)
 
 def home_pose(position: tuple[float, float, float] = HOME_POSITION) -> np.ndarray:
     """T_base_cam (4, 4) of a home view: at ``position`` [m], looking straight down."""
-    return make_transform(look_down_rotation(), position)
+    return make_transform(look_down_rotation(), np.asarray(position, dtype=float))
 
 
 @dataclass(frozen=True)

@@ -34,10 +34,10 @@ class PlacedObject:
 
 @dataclass(frozen=True)
 class Placement:
-    """All objects of a scene posed for one trial, and the trial's goal view (or None)."""
+    """All objects of a scene posed for one trial, and the trial's goal view (the file's, or derived)."""
 
     objects: tuple[PlacedObject, ...]
-    T_base_goal: np.ndarray | None
+    T_base_goal: np.ndarray
 
     def by_name(self, name: str) -> PlacedObject:
         return next(o for o in self.objects if o.spec.name == name)
