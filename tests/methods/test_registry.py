@@ -61,7 +61,7 @@ def test_ground_truth_policies_are_the_simulator_specs():
 def test_every_method_builds_its_ground_truth_clients(name, world_factory):
     world = world_factory("tin_upright")
     for policy in REGISTRY.policy_names:
-        client = method(name).ground_truth_client(policy, world, seed=3)
+        client = method(name).ground_truth_client(policy, world, world, seed=3)
         assert client.transport.backend == policy
         client.transport.close()
 

@@ -74,7 +74,8 @@ def test_the_five_cameras_are_where_the_paper_puts_them(world_factory):
 def _oracle(world, **kw):
     world.go_home()
     tgcsr = method("TGCSR")
-    return tgcsr.run(world, tgcsr.ground_truth_client("oracle", world), AgentConfig(), **kw)
+    return tgcsr.run(world, tgcsr.ground_truth_client("oracle", world, world), AgentConfig(), query=world.scene.query,
+                     truth=world, **kw)
 
 
 def test_oracle_fails_the_strawberry_scene(world_factory):
@@ -135,7 +136,8 @@ def test_loop_through_real_clients(ball_world):
         clients = [make_client(f"openai-compatible:{name}", base_url=s.base_url, env=env, sleep=lambda _: None)
                    for name, s in (("vlm", vlm), ("llm", llm))]
         ball_world.go_home()
-        episode = run_tgcsr(ball_world, clients[0], TGCSRConfig(), llm_client=clients[1])
+        episode = run_tgcsr(ball_world, clients[0], TGCSRConfig(), query=ball_world.scene.query, truth=ball_world,
+                            llm_client=clients[1])
     finally:
         vlm.close()
         llm.close()

@@ -24,6 +24,7 @@ from apvlm.records.episode import _pose, write_episode
 from apvlm.vlm import VLMClient, make_client
 from apvlm.vlm.usage import PriceTable
 from apvlm.world import World
+from apvlm.world.ground_truth import GroundTruth
 
 __all__ = ["RunOptions", "EpisodeRun", "client_kwargs", "episode_client", "run_one"]
 
@@ -78,27 +79,28 @@ def client_kwargs(options: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def episode_client(spec: str, world: World, method: Method, *, seed: int = 0, base_url: str | None = None,
-                   **options: Any) -> VLMClient:
-    """The client for ``spec``: the method's ground-truth backend bound to ``world``, or a real VLM.
+def episode_client(spec: str, world: World, truth: GroundTruth, method: Method, *, seed: int = 0,
+                   base_url: str | None = None, **options: Any) -> VLMClient:
+    """The client for ``spec``: the method's ground-truth backend reading ``truth``, or a real VLM.
 
     A real VLM gets the trial's seed as its sampling seed (where the provider takes one).
     """
     policy = REGISTRY.ground_truth(spec)
     if policy is not None:
-        return method.ground_truth_client(policy.name, world, seed=seed)
+        return method.ground_truth_client(policy.name, world, truth, seed=seed)
     kwargs = client_kwargs(options)
     kwargs["params"] = {"seed": seed, **(kwargs.get("params") or {})}
     return make_client(spec, base_url=base_url, **kwargs)
 
 
-def _clients(options: RunOptions, method: Method, world: World) -> tuple[VLMClient, VLMClient | None]:
+def _clients(options: RunOptions, method: Method, world: World,
+             truth: GroundTruth) -> tuple[VLMClient, VLMClient | None]:
     """The VLM client (and the method's separate language model, when ``llm`` names one)."""
     extra = dict(options.client_options)
     base_url = extra.pop("base_url", None)
 
     def build(spec: str) -> VLMClient:
-        client = episode_client(spec, world, method, seed=options.seed, base_url=base_url, **extra)
+        client = episode_client(spec, world, truth, method, seed=options.seed, base_url=base_url, **extra)
         if REGISTRY.ground_truth(spec) is None:
             client.preflight()
         return client
@@ -128,13 +130,15 @@ def run_one(options: RunOptions, *, on_start: Callable[[Scene], None] | None = N
         takers = " ".join(m.name for m in REGISTRY if m.takes_llm)
         raise ConfigError(f"--llm is the language model of {takers} only; {method.name} takes none")
     with make_world(scene, options.robot, seed=options.seed) as world:
+        truth = world  # the simulator knows its own scene; a real arm's truth would come from elsewhere
         llm = None
         if client is None:
-            client, llm = _clients(options, method, world)
+            client, llm = _clients(options, method, world, truth)
         if on_start is not None:
             on_start(scene)
         start = time.perf_counter()
-        episode = method.run(world, client, options.agent, llm_client=llm, on_step=on_step)
+        episode = method.run(world, client, options.agent, query=scene.query, truth=truth, llm_client=llm,
+                             on_step=on_step)
         wall = time.perf_counter() - start
         meta = {
             "scene": scene.name,

@@ -204,12 +204,13 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         pixels, need = self._pixels, self._world.answerable_pixels  # of the current view
         return {"answerable": pixels >= need, "target_pixels": pixels, "answerable_pixels": need,
                 "action": action, "refusal": refusal,
-                "metrics": episode_metrics(self._world, np.asarray(self._trajectory), self._steps)}
+                "metrics": episode_metrics(np.asarray(self._trajectory), self._steps, T_base_final=self._world.T_base_cam,
+                                           T_base_goal=self._world.T_base_goal)}
 
     def _episode(self) -> Episode:
         last = self._steps[-1]
         answered = last.outcome == "answered"
-        return conclude(self._world, query=self._scene.query, method=self.space.name, config=self.config,
+        return conclude(self._world, self._world, query=self._scene.query, method=self.space.name, config=self.config,
                         steps=self._steps,
                         trajectory=np.asarray(self._trajectory), termination=last.outcome,
                         answer=last.analysis.answer if answered else "",

@@ -58,6 +58,7 @@ if TYPE_CHECKING:
     from apvlm.episode.loop import AgentConfig, Episode, Step
     from apvlm.vlm import VLMClient
     from apvlm.world import World
+    from apvlm.world.ground_truth import GroundTruth
 
 __all__ = [
     "EpisodeRunner",
@@ -79,21 +80,25 @@ class EpisodeRunner(Protocol):
         client: The VLM (for TGCSR also its language model unless ``llm_client`` is given).
         config: The run's loop settings (mode, iterations, confidence threshold, re-asks); an
             AP-VLM method runs them on its own action space.
+        query: The question to answer.
+        truth: Scores the finished episode (accepted answers, goal view); baselines that plan
+            from ground truth (NBV's region of interest, TGCSR's camera placement) read it too.
         llm_client: A separate language model, for methods that take one (:attr:`Method.takes_llm`).
         on_step: Called with each step as it finishes.
     """
 
-    def __call__(self, world: World, client: VLMClient, config: AgentConfig, *,
+    def __call__(self, world: World, client: VLMClient, config: AgentConfig, *, query: str, truth: GroundTruth,
                  llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode: ...
 
 
 class GroundTruthClientFactory(Protocol):
-    """How a method builds the client for a ground-truth policy (``oracle``, ``random``) in ``world``.
+    """How a method builds the client for a ground-truth policy (``oracle``, ``random``) in ``world``,
+    answering from ``truth``.
 
     ``seed`` is the trial's seed: the random policy's choices follow it.
     """
 
-    def __call__(self, policy: str, world: World, *, seed: int = 0) -> VLMClient: ...
+    def __call__(self, policy: str, world: World, truth: GroundTruth, *, seed: int = 0) -> VLMClient: ...
 
 
 @dataclass(frozen=True)
@@ -195,46 +200,49 @@ class Registry:
         return name in self._methods
 
 
-def _run_ap_vlm(space: ActionSpace, world: World, client: VLMClient, config: AgentConfig, *,
-                llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode:
+def _run_ap_vlm(space: ActionSpace, world: World, client: VLMClient, config: AgentConfig, *, query: str,
+                truth: GroundTruth, llm_client: VLMClient | None = None,
+                on_step: Callable[[Step], None] | None = None) -> Episode:
     from apvlm.episode.loop import run_episode
 
-    return run_episode(world, client, dataclasses.replace(config, action_space=space.name), on_step=on_step)
+    return run_episode(world, client, dataclasses.replace(config, action_space=space.name), query=query, truth=truth,
+                       on_step=on_step)
 
 
-def _space_ground_truth(space: ActionSpace, policy: str, world: World, *, seed: int = 0) -> VLMClient:
+def _space_ground_truth(space: ActionSpace, policy: str, world: World, truth: GroundTruth, *,
+                        seed: int = 0) -> VLMClient:
     """The ground-truth backend choosing among ``space``'s candidates on the run's grid."""
     from apvlm.methods.ground_truth import GroundTruthTransport
 
     grid = make_grid(space, world.markers.reference.T_base_marker)
-    return GroundTruthTransport(policy, world, space, grid, rng=np.random.default_rng(seed)).client()
+    return GroundTruthTransport(policy, world, truth, space=space, grid=grid, rng=np.random.default_rng(seed)).client()
 
 
-def _run_tgcsr(world: World, client: VLMClient, config: AgentConfig, *, llm_client: VLMClient | None = None,
-               on_step: Callable[[Step], None] | None = None) -> Episode:
+def _run_tgcsr(world: World, client: VLMClient, config: AgentConfig, *, query: str, truth: GroundTruth,
+               llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode:
     from apvlm.methods.tgcsr import TGCSRConfig, run_tgcsr
 
     tgcsr = dataclasses.replace(TGCSRConfig(), confidence_threshold=config.confidence_threshold)
-    return run_tgcsr(world, client, tgcsr, llm_client=llm_client, on_step=on_step)
+    return run_tgcsr(world, client, tgcsr, query=query, truth=truth, llm_client=llm_client, on_step=on_step)
 
 
-def _tgcsr_ground_truth(policy: str, world: World, *, seed: int = 0) -> VLMClient:
+def _tgcsr_ground_truth(policy: str, world: World, truth: GroundTruth, *, seed: int = 0) -> VLMClient:
     """TGCSR's prompts answered from the simulator (:class:`apvlm.methods.tgcsr.TGCSRGroundTruth`)."""
     from apvlm.methods.tgcsr import TGCSRConfig, TGCSRGroundTruth
 
-    return TGCSRGroundTruth(policy, world, TGCSRConfig(), rng=np.random.default_rng(seed)).client()
+    return TGCSRGroundTruth(policy, truth, TGCSRConfig(), rng=np.random.default_rng(seed)).client()
 
 
 _NBV_SPACE = ACTION_SPACES["3Dx"]  # the candidates NBV scores (NBVConfig's default)
 
 
-def _run_nbv(world: World, client: VLMClient, config: AgentConfig, *, llm_client: VLMClient | None = None,
-             on_step: Callable[[Step], None] | None = None) -> Episode:
+def _run_nbv(world: World, client: VLMClient, config: AgentConfig, *, query: str, truth: GroundTruth,
+             llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode:
     from apvlm.methods.nbv import NBVConfig, run_nbv
 
     nbv = NBVConfig(action_space=_NBV_SPACE.name, confidence_threshold=config.confidence_threshold,
                     max_iterations=config.max_iterations)
-    return run_nbv(world, client, nbv, on_step=on_step)
+    return run_nbv(world, client, nbv, query=query, truth=truth, on_step=on_step)
 
 
 _AP_VLM_DESCRIPTIONS = {
