@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import io
-import json
 from pathlib import Path
 
 import pytest
 
 from apvlm.app.run import RunOptions, run_one
+from apvlm.records.episode import read_episode
 from apvlm.viewer.rerun_export import RerunExportError, write_rerun_recording
 
 rr = pytest.importorskip("rerun", reason="rerun recordings need the optional extra: pip install 'apvlm[rerun]'")
@@ -24,11 +24,11 @@ def episode(tmp_path_factory) -> Path:
 def test_recording_holds_the_expected_entities(episode, tmp_path):
     from rerun.chunk import RrdReader
 
-    record = json.loads((episode / "episode.json").read_text(encoding="utf-8"))
+    record = read_episode(episode)
     path = write_rerun_recording(episode, out=tmp_path / "ep.rrd")
     schema = RrdReader(path).store().schema()
     entities = set(schema.entity_paths())
-    n = len(record["steps"])
+    n = len(record.steps)
     expected = {"/world/trajectory", "/world/visited", "/world/goal", "/world/grid/vertices", "/world/grid/lines",
                 "/world/camera", "/world/camera/image", "/overlay", "/notes"}
     expected |= {f"/world/steps/step_{k:02d}" for k in range(n)} | {f"/world/steps/step_{k:02d}/image" for k in range(n)}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import io
-import json
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +10,7 @@ import pytest
 
 from apvlm.episode.loop import AgentConfig
 from apvlm.app.run import RunOptions, run_one
+from apvlm.records.episode import EpisodeRecord, read_episode
 from apvlm.viewer.video import EpisodeVideo, VideoError, encoder_available, motion_frame_count, render_episode_video
 
 iio = pytest.importorskip("imageio.v3", reason="videos need the optional extra: pip install 'apvlm[video]'")
@@ -25,24 +25,24 @@ def episode(tmp_path_factory) -> Path:
     return out
 
 
-def _expected(record: dict, fps: float, view_s: float, overlay_s: float, end_s: float) -> tuple[int, int]:
+def _expected(record: EpisodeRecord, fps: float, view_s: float, overlay_s: float, end_s: float) -> tuple[int, int]:
     hold = lambda s: max(1, int(round(s * fps)))  # noqa: E731
-    steps = record["steps"]
+    steps = record.steps
     total = rendered = 0
     for k, step in enumerate(steps):
         total += hold(end_s if k == len(steps) - 1 else view_s)
-        if step.get("overlay") and any(c["prompt_name"] == "policy" for c in step["calls"]):
+        if step.overlay and any(c.prompt_name == "policy" for c in step.calls):
             total += hold(overlay_s)
-        if (step.get("motion") or {}).get("ok"):
-            n = motion_frame_count(step["motion"]["duration"], fps)
+        if step.motion is not None and step.motion.ok:
+            n = motion_frame_count(step.motion.duration, fps)
             total += n
             rendered += n
     return total, rendered
 
 
 def test_video_has_one_frame_per_rendered_step(episode, tmp_path):
-    record = json.loads((episode / "episode.json").read_text(encoding="utf-8"))
-    assert sum(1 for s in record["steps"] if (s.get("motion") or {}).get("ok")) >= 1
+    record = read_episode(episode)
+    assert sum(1 for s in record.steps if s.motion is not None and s.motion.ok) >= 1
     fps = 10.0
     result = render_episode_video(episode, fps=fps, out=tmp_path / "ep.mp4", view_s=0.5, overlay_s=1.0, end_s=1.0)
     total, rendered = _expected(record, fps, 0.5, 1.0, 1.0)
@@ -58,16 +58,16 @@ def test_motion_ends_where_the_next_view_was_taken(episode, tmp_path):
     """The last rendered frame of a motion shows what the camera recorded on arrival."""
     import cv2
 
-    record = json.loads((episode / "episode.json").read_text(encoding="utf-8"))
+    record = read_episode(episode)
     result = render_episode_video(episode, fps=5.0, out=tmp_path / "ep.gif", view_s=0.2, overlay_s=0.2, end_s=0.2,
                                   captions=False, force_gif=True)
     assert result.path.suffix == ".gif"
     frames = iio.imread(result.path, index=None)
     assert len(frames) == result.frames
     # Frame layout: view, overlay, motion frames, then the next view (a still of the recorded image).
-    first_motion = motion_frame_count(record["steps"][0]["motion"]["duration"], 5.0)
+    first_motion = motion_frame_count(record.steps[0].motion.duration, 5.0)
     arrived = frames[2 + first_motion - 1][..., :3].astype(int)
-    recorded = cv2.cvtColor(cv2.imread(str(episode / record["steps"][1]["view"])), cv2.COLOR_BGR2RGB).astype(int)
+    recorded = cv2.cvtColor(cv2.imread(str(episode / record.steps[1].view)), cv2.COLOR_BGR2RGB).astype(int)
     # GIF palettes cost a little colour; a wrong pose would move the markers and objects entirely.
     assert np.abs(arrived - recorded).mean() < 6.0
 

@@ -18,11 +18,14 @@ from pathlib import Path
 
 import pytest
 
-from apvlm.episode.loop import AgentConfig
 from apvlm.app.run import RunOptions, run_one
+from apvlm.core.stats import wilson_interval
+from apvlm.episode.loop import AgentConfig
+from apvlm.records.episode import read_episode
+from apvlm.records.errors import RecordVersionError
+from apvlm.records.results import ResultsLine
 from apvlm.viewer import ViewerError, write_episode_page, write_sweep_page
 from apvlm.viewer.episode_folder import load_episode_folder
-from apvlm.viewer.summary import summarise, wilson_interval
 from apvlm.viewer.sweep_page import load_results
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "viewer"
@@ -78,11 +81,9 @@ def sweep(tmp_path_factory) -> Path:
         key = f"{scene}__panda__{space}__{vlm}__two-call__s{seed}"
         _, path = run_one(RunOptions(scene=scene, vlm=vlm, seed=seed, out=out / "episodes" / key,
                                      agent=AgentConfig(action_space=space, max_iterations=iters)), out=io.StringIO())
-        record = json.loads(path.read_text(encoding="utf-8"))
-        n_steps = len(record["steps"])
-        record = {k: v for k, v in record.items() if k not in ("steps", "trajectory")}
-        record.update(key=key, method=space, episode_dir=f"episodes/{key}", n_steps=n_steps)
-        lines.append(json.dumps(record))
+        line = ResultsLine.from_record(read_episode(path.parent), key=key, method=space, job={},
+                                       episode_dir=f"episodes/{key}")
+        lines.append(line.to_line())
     (out / "results.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
     return out
 
@@ -135,10 +136,10 @@ def test_sweep_page_in_browser(sweep, tmp_path):
     assert int(status["rows-total"]) == int(status["rows-shown"]) == len(JOBS)
     assert re.search(r'<span id="episode-count">(\d+)</span>', dom).group(1) == str(len(JOBS))
     for r in records:  # every row links to an episode page that exists
-        href = f'{r["episode_dir"]}/episode.html'
+        href = f'{r.episode_dir}/episode.html'
         assert f'href="{href}"' in dom
         assert (sweep / href).is_file()
-    correct = sum(1 for r in records if r["success"])
+    correct = sum(1 for r in records if r.success)
     filtered = _status(_chromium(tmp_path, page.as_uri() + "?outcome=correct", "--dump-dom"))
     assert int(filtered["rows-shown"]) == correct < len(JOBS)
     by_scene = _status(_chromium(tmp_path, page.as_uri() + "?scene=mug_inclined&method=3DD", "--dump-dom"))
@@ -170,13 +171,42 @@ def test_missing_folders_raise_viewer_errors(tmp_path):
         write_sweep_page(tmp_path)
 
 
-def test_prompts_are_rebuilt_from_calls_jsonl(sweep):
+def test_prompts_are_rebuilt_from_the_record(sweep):
     ep = load_episode_folder(_episode(sweep, 0))
     first = ep.prompts[0][0]
     assert first.note == ""
     assert "Question: What is inside the mug?" in first.text and "JSON schema" in first.text
     policy = ep.prompts[0][1]
     assert "rot_x_deg" in policy.text and "$" not in policy.text.replace("$$", "")
+
+
+def test_the_page_draws_the_grid_the_run_used(sweep, tmp_path):
+    """The record's own grid, anchored on the run's marker, is what the plots draw (not a default one)."""
+    folder = tmp_path / "moved"
+    shutil.copytree(_episode(sweep, 0), folder)
+    data = json.loads((folder / "episode.json").read_text(encoding="utf-8"))
+    data["grid"]["positions"] = [[x + 0.05, y, z] for x, y, z in data["grid"]["positions"]]
+    (folder / "episode.json").write_text(json.dumps(data), encoding="utf-8")
+    ep = load_episode_folder(folder)
+    from apvlm.viewer.scene_layout import scene_layout
+
+    layout = scene_layout(ep.record)
+    assert layout.grid_vertices_base[0] == pytest.approx([-0.25, 0.1, 0.0])
+    assert len(layout.objects) == 3 and len(layout.markers_base) == 9 and layout.table is not None
+
+
+def test_an_old_episode_folder_gives_the_version_error(tmp_path):
+    """A record from before versioned records (no ``schema_version``) is refused with one line naming both versions."""
+    old = {"apvlm_version": "0.1.0", "scene": "mug_inclined", "robot": "panda", "action_space": "3Dx", "vlm": "oracle",
+           "seed": 0, "success": True, "answer": "golf ball", "metrics": {"tlp": 1.0},
+           "steps": [{"index": 0, "camera": {"position": [-0.1, 0.3, 0.8], "quat_wxyz": [0, 1, 0, 0]},
+                      "view": "step_00_view.png", "calls": []}]}
+    (tmp_path / "episode.json").write_text(json.dumps(old), encoding="utf-8")
+    with pytest.raises(RecordVersionError) as error:
+        write_episode_page(tmp_path)
+    message = str(error.value)
+    assert "\n" not in message and "version 1" in message and "reads version 2" in message
+    assert "episode.json" in message
 
 
 def test_wilson_interval_known_values():
@@ -187,13 +217,3 @@ def test_wilson_interval_known_values():
     assert wilson_interval(0, 0) == (0.0, 1.0)
     with pytest.raises(ValueError):
         wilson_interval(3, 2)
-
-
-def test_summarise_groups_and_means():
-    records = [{"method": "3Dx", "vlm": "o", "success": True, "metrics": {"tlp": 1.0, "oracle_hit": True}},
-               {"method": "3Dx", "vlm": "o", "success": False, "metrics": {"tlp": 3.0, "oracle_hit": False}},
-               {"action_space": "NAP", "vlm": "o", "success": False, "metrics": {"tlp": 0.0}}]
-    groups = summarise(records, lambda r: (r.get("method") or r["action_space"],))
-    assert [g.key for g in groups] == [("3Dx",), ("NAP",)]
-    assert groups[0].n == 2 and groups[0].successes == 1 and groups[0].oracle_hits == 1
-    assert groups[0].means["tlp"] == 2.0 and groups[0].interval == wilson_interval(1, 2)

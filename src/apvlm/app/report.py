@@ -17,14 +17,17 @@ Where the paper reports a number for a cell, it is printed beside ours as ``(pap
 from __future__ import annotations
 
 import csv
+import io
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from apvlm.records.results import ResultsFile
-from apvlm.core.stats import mean_sd, wilson_interval
+from apvlm.core.errors import ConfigError
+from apvlm.core.files import write_atomic
+from apvlm.records.results import ResultsFile, ResultsLine
+from apvlm.records.summary import summarise
 
-__all__ = ["PAPER", "summarise", "write_report"]
+__all__ = ["PAPER", "report_rows", "write_report"]
 
 # The paper's numbers. Table I (UR5, Exp1, ten trials per cell): method -> scene ->
 # (SR, TLP, TLPS, PE, OE or None, OSR count). Exp2 (Panda, five trials): successes per scene.
@@ -51,35 +54,30 @@ for _scene, (_apvlm, _tgcsr) in {"golfball_mug": (5, 0), "strawberry_cup": (5, 0
 _METHOD_ORDER = ["NAP", "2DA", "2DNA", "3DD", "3DC", "3Dx", "3DxN", "3Dxy", "TGCSR", "NBV"]
 
 
+# Report column -> statistic of apvlm.records.summary, in the CSV's column order.
+_COLUMNS = (("tlp", "tlp"), ("tlps", "tlps"), ("pe", "pe"), ("oe", "oe_deg"), ("calls", "vlm_calls"),
+            ("tokens", "tokens"), ("cost", "cost_usd"), ("wall", "wall_time_s"), ("steps_success", "steps_success"))
+
+
 def _method_rank(method: str) -> tuple[int, str]:
     return (_METHOD_ORDER.index(method) if method in _METHOD_ORDER else len(_METHOD_ORDER), method)
 
 
-def summarise(records: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One row per (robot, vlm, mode, scene, method) with the statistics of the module docs."""
-    cells: dict[tuple, list[dict[str, Any]]] = defaultdict(list)
-    for r in records:
-        cells[(r["robot"], r["vlm"], r.get("mode", "two-call"), r["scene"], r.get("method") or r["action_space"])].append(r)
+def report_rows(lines: list[ResultsLine]) -> list[dict[str, Any]]:
+    """One row per (robot, vlm, mode, scene, method) with the statistics of the module docs and the
+    paper's numbers, from :func:`apvlm.records.summary.summarise`."""
+    groups = summarise(lines, lambda r: (str(r.robot), str(r.vlm), r.mode, r.scene, r.method))
     rows = []
-    for (robot, vlm, mode, scene, method), eps in cells.items():
-        n = len(eps)
-        k = sum(1 for e in eps if e.get("success"))
-        metric = lambda name, subset=eps: [e["metrics"].get(name) for e in subset]  # noqa: E731
-        hits = sum(1 for e in eps if e["metrics"].get("oracle_hit"))
-        successes = [e for e in eps if e.get("success")]
-        lo, hi = wilson_interval(k, n)
-        row = {
-            "robot": robot, "vlm": vlm, "mode": mode, "scene": scene, "method": method, "n": n,
-            "successes": k, "sr": k / n, "sr_lo": lo, "sr_hi": hi,
-            "osr": hits / n, "osr_count": hits,
+    for g in groups:
+        robot, vlm, mode, scene, method = g.key
+        lo, hi = g.interval
+        row: dict[str, Any] = {
+            "robot": robot, "vlm": vlm, "mode": mode, "scene": scene, "method": method, "n": g.n,
+            "successes": g.successes, "sr": g.rate, "sr_lo": lo, "sr_hi": hi,
+            "osr": g.osr, "osr_count": g.oracle_hits,
         }
-        for name, values in (("tlp", metric("tlp")), ("tlps", metric("tlp", successes)), ("pe", metric("pe")),
-                             ("oe", metric("oe_deg")), ("calls", metric("vlm_calls")),
-                             ("tokens", [(e["metrics"].get("tokens_in") or 0) + (e["metrics"].get("tokens_out") or 0)
-                                         for e in eps]),
-                             ("cost", metric("cost_usd")), ("wall", [e.get("wall_time_s") for e in eps]),
-                             ("steps_success", [e.get("n_steps") for e in successes])):
-            row[name], row[f"{name}_sd"] = mean_sd(values)
+        for column, statistic in _COLUMNS:
+            row[column], row[f"{column}_sd"] = g.stats[statistic]
         paper = PAPER.get((method, scene), {})
         for field in _FIELDS:
             row[f"paper_{field}"] = paper.get(field)
@@ -213,26 +211,22 @@ def write_report(folder: str | Path) -> dict[str, Path | list[Path]]:
 
     Raises:
         ConfigError: The folder holds no ``results.jsonl`` with episodes.
+        RecordError: A line of ``results.jsonl`` is not a results line of this apvlm's schema.
     """
-    from apvlm.core.errors import ConfigError
-
     folder = Path(folder)
-    records = ResultsFile(folder / "results.jsonl").load()
-    if not records:
+    lines = ResultsFile(folder / "results.jsonl").load()
+    if not lines:
         raise ConfigError(f"{folder / 'results.jsonl'} holds no episodes; run `apvlm eval --out {folder}` first")
-    try:
-        rows = summarise(records)
-    except (KeyError, TypeError) as error:
-        raise ConfigError(f"{folder / 'results.jsonl'}: a record lacks the field {error}; "
-                          "it was not written by apvlm eval") from None
+    rows = report_rows(lines)
     md = folder / "summary.md"
-    md.write_text(_markdown(rows, source=str(folder / "results.jsonl")), encoding="utf-8")
+    write_atomic(md, _markdown(rows, source=str(folder / "results.jsonl")))
     csv_path = folder / "summary.csv"
-    with csv_path.open("w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
+    table = io.StringIO()
+    writer = csv.DictWriter(table, fieldnames=list(rows[0]))
+    writer.writeheader()
+    writer.writerows(rows)
+    write_atomic(csv_path, table.getvalue())
     tex = folder / "summary.tex"
-    tex.write_text(_latex(rows), encoding="utf-8")
+    write_atomic(tex, _latex(rows))
     plots = _plots(rows, folder)
     return {"markdown": md, "csv": csv_path, "latex": tex, "plots": plots}

@@ -20,7 +20,8 @@ from apvlm.episode.actions import action_space, make_grid
 from apvlm.episode.loop import AgentConfig, Episode, Step, run_episode
 from apvlm.methods.baselines import baseline_client, is_baseline, run_method
 from apvlm.core.errors import ConfigError
-from apvlm.records.episode import _pose, write_episode
+from apvlm.records.episode import write_episode
+from apvlm.records.pose import Pose
 from apvlm.core.scene import load_scene
 from apvlm.vlm import VLMClient, make_client
 from apvlm.vlm.usage import PriceTable
@@ -157,13 +158,13 @@ def run_one(options: RunOptions, *, out: TextIO = sys.stdout, client: VLMClient 
             "robot": options.robot,
             "vlm": options.vlm,
             "seed": options.seed,
-            "home": _pose(world.T_base_home),
-            "goal": _pose(world.T_base_goal),
+            "home": Pose.from_matrix(world.T_base_home),
+            "goal": Pose.from_matrix(world.T_base_goal) if world.T_base_goal is not None else None,
             "answers": list(scene.answers),
             "llm": options.llm,
             "wall_time_s": round(wall, 3),
         }
-        path = write_episode(episode, options.out, meta=meta)
+        path = write_episode(episode, options.out, meta=meta, world=world)
         close = getattr(client.transport, "close", None)
         if close is not None:
             close()

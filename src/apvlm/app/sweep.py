@@ -29,12 +29,14 @@ from tqdm import tqdm
 
 from apvlm.core.errors import ConfigError
 from apvlm.app.jobs import Job
-from apvlm.records.results import ResultsFile
+from apvlm.core.files import append_line
+from apvlm.records.episode import read_episode
+from apvlm.records.results import ResultsFile, ResultsLine
 
 __all__ = ["SweepOutcome", "run_job", "run_sweep"]
 
 
-def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) -> dict[str, Any]:
+def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) -> ResultsLine:
     """Run one job and return its results line (runs in a worker process or Ray task)."""
     from apvlm.episode.loop import AgentConfig
     from apvlm.app.run import RunOptions, run_one
@@ -51,16 +53,13 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
         client_options=tuple(sorted((client_options or {}).items())),
     )
     _, path = run_one(options, out=io.StringIO())
-    record = json.loads(path.read_text(encoding="utf-8"))
-    record = {k: v for k, v in record.items() if k not in ("steps", "trajectory")}
-    record.update(key=job.key, method=job.method, job=job.as_dict(), episode_dir=f"episodes/{job.key}",
-                  n_steps=len(json.loads(path.read_text(encoding="utf-8"))["steps"]))
-    return record
+    return ResultsLine.from_record(read_episode(path.parent), key=job.key, method=job.method, job=job.as_dict(),
+                                   episode_dir=f"episodes/{job.key}")
 
 
 def _safe_run(job: Job, out: str, client_options: dict[str, Any] | None) -> dict[str, Any]:
     try:
-        return {"ok": True, "record": run_job(job, out, client_options)}
+        return {"ok": True, "record": run_job(job, out, client_options).model_dump(mode="json")}
     except Exception as error:  # noqa: BLE001 - one job's failure must not end the sweep
         return {"ok": False, "key": job.key, "job": job.as_dict(),
                 "error": f"{type(error).__name__}: {error}".splitlines()[0][:500],
@@ -80,17 +79,17 @@ class SweepOutcome:
 
 
 class _Progress:
-    def __init__(self, total: int, done: list[dict[str, Any]], *, enabled: bool) -> None:
+    def __init__(self, total: int, done: list[ResultsLine], *, enabled: bool) -> None:
         self.bar = tqdm(total=total, initial=len(done), unit="ep", disable=not enabled, dynamic_ncols=True)
-        self.successes = sum(1 for r in done if r.get("success"))
+        self.successes = sum(1 for r in done if r.success)
         self.count = len(done)
         self.cost = 0.0
         self._show()
 
-    def add(self, record: dict[str, Any]) -> None:
+    def add(self, line: ResultsLine) -> None:
         self.count += 1
-        self.successes += bool(record.get("success"))
-        self.cost += float((record.get("metrics") or {}).get("cost_usd") or 0.0)
+        self.successes += bool(line.success)
+        self.cost += line.metrics.cost_usd
         self.bar.update(1)
         self._show()
 
@@ -242,8 +241,8 @@ def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, addr
     keys = [j.key for j in jobs]
     if len(set(keys)) != len(keys):
         raise ConfigError("the sweep lists the same episode twice")
-    done_records = [r for r in results.load() if r.get("key") in set(keys)]
-    done = {r["key"] for r in done_records}
+    done_records = [r for r in results.load() if r.key in set(keys)]
+    done = {r.key for r in done_records}
     todo = [j for j in jobs if j.key not in done]
     if done:
         log(f"{len(done)} of {len(jobs)} episodes already in {results.path}; running the other {len(todo)}")
@@ -257,18 +256,19 @@ def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, addr
     finished = failed = 0
     stream = (_local(todo, str(out), client_options, workers, should_stop) if executor == "local"
               else _ray(todo, str(out), client_options, workers, address, should_stop))
-    errors = ResultsFile(out / "errors.jsonl")
+    errors = out / "errors.jsonl"
     try:
         for item in stream:
             if item["ok"]:
-                record = item["record"]
-                results.append(record)
-                spent += float((record.get("metrics") or {}).get("cost_usd") or 0.0)
+                line = ResultsLine.model_validate(item["record"])  # a plain value across the process boundary
+                results.append(line)
+                spent += line.metrics.cost_usd
                 finished += 1
-                bar.add(record)
+                bar.add(line)
             else:
                 failed += 1
-                errors.append({**item, "at": datetime.now(UTC).isoformat()})
+                append_line(errors, json.dumps({**item, "at": datetime.now(UTC).isoformat()}, separators=(",", ":"),
+                                               sort_keys=True))
                 log(f"episode {item['key']} failed: {item['error']}")
     finally:
         bar.close()

@@ -1,11 +1,16 @@
-"""Episode folders: what a run leaves behind (DESIGN.md, "Records").
+"""Episode folders: the typed episode record, its one writer and its one reader (DESIGN.md, "Records").
 
-``DIR/episode.json`` (the whole episode: configuration, answer, termination, metrics, and per step
-the camera pose, the VLM calls, the proposed and executed actions and their outcomes),
-``DIR/calls.jsonl`` (every VLM call record in order; ``replay:DIR`` plays them back), and one
-PNG per observation (``step_00_view.png``) and per overlay (``step_00_overlay.png``).
-Wall-clock fields (``started_at``, ``latency_s``, ``wall_time_s``) are the only parts that differ
-between two runs with the same seed.
+``DIR/episode.json`` holds an :class:`EpisodeRecord`: the run's identity and configuration, the
+answer, termination and metrics, per step the camera pose, the VLM calls (with their prompt
+variables), the proposed and executed actions and their outcomes, and what a reader needs to
+draw the episode without rebuilding it: the action space's facts, the grid the policy was shown
+(anchored where the run's markers put it), the reply formats each prompt was given, the camera
+intrinsics, and the table's markers, objects and table top. ``DIR/calls.jsonl`` holds every VLM
+call in order (``replay:DIR`` plays them back), and there is one PNG per observation
+(``step_00_view.png``) and per overlay (``step_00_overlay.png``).
+
+Wall-clock fields (``started_at``, ``latency_s``, ``wall_time_s``) and ``git_revision`` are the
+only parts that differ between two runs with the same seed (see :func:`without_timing`).
 """
 
 from __future__ import annotations
@@ -13,25 +18,288 @@ from __future__ import annotations
 import json
 import subprocess
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
 from apvlm import __version__
-from apvlm.episode.loop import Episode, Step
 from apvlm.core.files import write_atomic
-from apvlm.core.geometry import matrix_to_quat
-from apvlm.vlm import CallLog
+from apvlm.episode.loop import Episode, Step
+from apvlm.records.errors import RecordError
+from apvlm.records.grid import GridRecord
+from apvlm.records.pose import Pose
+from apvlm.records.scene import SceneRecord, scene_record
+from apvlm.records.version import SCHEMA_VERSION, validate_record
+from apvlm.vlm import CallLog, CallRecord
 
-__all__ = ["write_episode", "TIMING_FIELDS", "git_revision", "without_timing"]
+__all__ = [
+    "EPISODE_FILE",
+    "TIMING_FIELDS",
+    "ActionRecord",
+    "ActionSpaceRecord",
+    "AnalysisRecord",
+    "CameraRecord",
+    "EpisodeRecord",
+    "EpisodeSummary",
+    "Metrics",
+    "MotionRecord",
+    "RunConfigRecord",
+    "StepRecord",
+    "git_revision",
+    "read_episode",
+    "without_timing",
+    "write_episode",
+]
 
+EPISODE_FILE = "episode.json"
 TIMING_FIELDS = ("started_at", "latency_s", "wall_time_s")
+
+_STRICT = ConfigDict(frozen=True, extra="forbid")
+Vec3 = tuple[float, float, float]
+
+
+class AnalysisRecord(BaseModel):
+    """The Perception Analyzer's verdict on a step's view (confidence in [0, 1])."""
+
+    model_config = _STRICT
+
+    reasoning: str = ""
+    answerable: bool
+    answer: str = ""
+    confidence: float = 0.0
+
+
+class ActionRecord(BaseModel):
+    """The executed action of a step.
+
+    Attributes:
+        description: As shown to the model and in logs, e.g. ``(1; 2; 2)`` or ``(1.5; 2; 2) rot x +35``.
+        vertex: The vertex label, for vertex spaces.
+        grid_coords: (3,) position in grid units (x, y, level).
+        position: (3,) target camera position [m], base frame.
+        rot_x_deg, rot_y_deg: Rotations about the base axes [deg].
+    """
+
+    model_config = _STRICT
+
+    description: str
+    vertex: str | None = None
+    grid_coords: Vec3
+    position: Vec3
+    rot_x_deg: int = 0
+    rot_y_deg: int = 0
+
+
+class MotionRecord(BaseModel):
+    """The executed motion of a step: ``length`` of the camera path [m], ``duration`` [s]."""
+
+    model_config = _STRICT
+
+    ok: bool
+    reason: str | None = None
+    length: float
+    duration: float
+
+
+class StepRecord(BaseModel):
+    """One iteration.
+
+    Attributes:
+        index: Iteration number, 0 at home.
+        camera: ``T_base_cam`` (OpenCV axes) when the view was taken.
+        view: File name of the view image in the episode folder.
+        overlay: File name of the Enhanced Observation, or None when none was drawn.
+        overlay_source: Where the grid's pose came from (``markers``, ``fallback``, ``kinematics``).
+        analysis: The analyzer's verdict, or None when its call failed.
+        calls: The VLM calls of the iteration, in order, with their prompt variables.
+        attempts: One line per proposed action: what was proposed and what became of it.
+        action: The executed action, or None.
+        motion: The executed motion, or None.
+        outcome: What the iteration ended with (``answered``, ``moved``, ``no_action: ...``, ...).
+    """
+
+    model_config = _STRICT
+
+    index: int
+    camera: Pose | None
+    view: str
+    overlay: str | None = None
+    overlay_source: str | None = None
+    analysis: AnalysisRecord | None = None
+    calls: tuple[CallRecord, ...] = ()
+    attempts: tuple[str, ...] = ()
+    action: ActionRecord | None = None
+    motion: MotionRecord | None = None
+    outcome: str = ""
+
+    @property
+    def policy_asked(self) -> bool:
+        """Whether a policy (or one-call) prompt was sent at this step, i.e. the overlay was shown."""
+        return any(c.prompt_name in ("policy", "one_call") for c in self.calls)
+
+
+class RunConfigRecord(BaseModel):
+    """The agent's configuration (see :class:`apvlm.episode.loop.AgentConfig`)."""
+
+    model_config = _STRICT
+
+    max_iterations: int
+    confidence_threshold: float
+    max_reasks: int
+    on_refused: str
+
+
+class Metrics(BaseModel):
+    """The episode's metrics (:func:`apvlm.episode.metrics.episode_metrics`); methods may add their own.
+
+    Attributes:
+        tlp: Camera path length [m]. pe: Final position error to the goal view [m].
+        oe_deg: Final orientation error [deg]. oracle_hit: The path came within 0.1 m of the goal.
+        iterations: Analyzer verdicts. moves: Executed motions. vlm_calls: Calls, re-asks included.
+        tokens_in, tokens_out: Tokens over all calls. cost_usd: Cost [USD] (priced calls).
+        unpriced_calls: Calls of models not in the price table. cache_hits: Calls served without a
+        request. duration_s: Motion time [s].
+    """
+
+    model_config = ConfigDict(frozen=True, extra="allow")
+
+    tlp: float
+    pe: float
+    oe_deg: float
+    oracle_hit: bool
+    iterations: int
+    moves: int
+    vlm_calls: int
+    tokens_in: int
+    tokens_out: int
+    cost_usd: float
+    unpriced_calls: int
+    cache_hits: int
+    duration_s: float
+
+    def value(self, name: str) -> Any:
+        """A metric by name (a method's own, e.g. TGCSR's ``llm_calls``, included); None when absent."""
+        return self.model_dump().get(name)
+
+
+class ActionSpaceRecord(BaseModel):
+    """The facts of an AP-VLM action space (see :class:`apvlm.episode.actions.ActionSpace`)."""
+
+    model_config = _STRICT
+
+    name: str
+    grid: Literal["2D", "3D"] | None
+    target: Literal["vertex", "point"] | None
+    rotations: tuple[str, ...]
+    labels: bool
+    home_image: bool
+    rotation_deg: float
+    plane_camera_height: float
+    min_camera_height: float
+
+
+class CameraRecord(BaseModel):
+    """The wrist camera's intrinsics: image size [px], focal lengths and principal point [px]."""
+
+    model_config = _STRICT
+
+    width: int
+    height: int
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    dist: tuple[float, ...] = ()
+
+    def K(self) -> np.ndarray:
+        """(3, 3) camera matrix."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+class EpisodeSummary(BaseModel):
+    """What every record of an episode holds: identity, configuration, outcome and metrics.
+
+    Attributes:
+        schema_version: The records' schema version (:data:`apvlm.records.version.SCHEMA_VERSION`).
+        apvlm_version: The package version that wrote it. git_revision: The source revision, if known.
+        scene, robot, vlm, seed, llm: The run's identity (``llm``: TGCSR's separate language model).
+        home, goal: The home view and the trial's goal view (``T_base_cam``).
+        answers: The scene's accepted answers.
+        wall_time_s: Wall time of the episode [s].
+        action_space: The method (one of the eight spaces, or a baseline's name). mode: ``two-call`` or ``one-call``.
+        config: The agent's configuration. query: The question.
+        success, answer, confidence, best_guess, termination: The outcome (see :class:`apvlm.episode.loop.Episode`).
+        metrics: The metrics.
+    """
+
+    model_config = _STRICT
+
+    schema_version: int = SCHEMA_VERSION
+    apvlm_version: str
+    git_revision: str | None = None
+    scene: str
+    robot: str | None = None
+    vlm: str | None = None
+    seed: int | None = None
+    home: Pose | None = None
+    goal: Pose | None = None
+    answers: tuple[str, ...] = ()
+    llm: str | None = None
+    wall_time_s: float | None = None
+    action_space: str
+    mode: str
+    config: RunConfigRecord
+    query: str
+    success: bool
+    answer: str
+    confidence: float
+    best_guess: str
+    termination: str
+    metrics: Metrics
+
+    @property
+    def outcome(self) -> str:
+        """``correct``, ``wrong`` (an answer that is not accepted) or ``no answer``."""
+        if self.success:
+            return "correct"
+        return "wrong" if self.answer else "no answer"
+
+
+class EpisodeRecord(EpisodeSummary):
+    """The whole record of one episode (``episode.json``).
+
+    Attributes:
+        trajectory: (N, 3) camera positions along the executed path [m], home first.
+        steps: The iterations.
+        space: The action space's facts (None for baselines).
+        grid: The grid the policy was shown (None for NAP and baselines without one).
+        reply_formats: Prompt name -> the ``$reply_format`` text (with the reply's JSON schema)
+            that prompt was given, for the analyzer, policy and one-call prompts.
+        camera: The wrist camera's intrinsics.
+        layout: The table's markers, objects and table top (None when the writer had no world).
+    """
+
+    trajectory: tuple[Vec3, ...] = ()
+    steps: tuple[StepRecord, ...] = ()
+    space: ActionSpaceRecord | None = None
+    grid: GridRecord | None = None
+    reply_formats: dict[str, str] = Field(default_factory=dict)
+    camera: CameraRecord | None = None
+    layout: SceneRecord | None = None
+
+    def trajectory_array(self) -> np.ndarray:
+        """(N, 3) camera path [m], base frame."""
+        return np.asarray(self.trajectory, dtype=float).reshape(-1, 3)
 
 
 def without_timing(record: Any) -> Any:
-    """A record (dict/list tree) without its wall-clock fields and source revision: what two runs
-    with the same seed must agree on (a commit landing between them changes only ``git_revision``)."""
+    """A record (model, or dict/list tree) as a tree without its wall-clock fields and source revision:
+    what two runs with the same seed must agree on (a commit landing between them changes only
+    ``git_revision``)."""
+    if isinstance(record, BaseModel):
+        record = record.model_dump(mode="json")
     if isinstance(record, dict):
         return {k: without_timing(v) for k, v in record.items() if k not in (*TIMING_FIELDS, "git_revision")}
     if isinstance(record, list):
@@ -49,84 +317,131 @@ def git_revision() -> str | None:
     return out.stdout.strip() or None
 
 
-def _pose(T: np.ndarray | None) -> dict[str, list[float]] | None:
-    if T is None:
-        return None
-    return {"position": [round(float(c), 6) for c in T[:3, 3]],
-            "quat_wxyz": [round(float(c), 6) for c in matrix_to_quat(T[:3, :3])]}
-
-
 def _write_png(path: Path, rgb: np.ndarray) -> str:
     cv2.imwrite(str(path), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     return path.name
 
 
-def _step_json(step: Step, out: Path) -> dict[str, Any]:
+def _step_record(step: Step, out: Path) -> StepRecord:
     view = _write_png(out / f"step_{step.index:02d}_view.png", step.observation.rgb)
     overlay = _write_png(out / f"step_{step.index:02d}_overlay.png", step.overlay) if step.overlay is not None else None
-    return {
-        "index": step.index,
-        "camera": _pose(step.T_base_cam),
-        "view": view,
-        "overlay": overlay,
-        "overlay_source": step.overlay_source,
-        "analysis": step.analysis.model_dump() if step.analysis else None,
-        "calls": [
-            {k: v for k, v in c.model_dump(mode="json").items() if k not in ("variables",)} for c in step.calls
-        ],
-        "attempts": step.attempts,
-        "action": None if step.action is None else {
-            "description": step.action.describe(),
-            "vertex": step.action.vertex,
-            "grid_coords": list(step.action.grid_coords),
-            "position": list(step.action.position_base),
-            "rot_x_deg": step.action.rot_x_deg,
-            "rot_y_deg": step.action.rot_y_deg,
-        },
-        "motion": step.motion,
-        "outcome": step.outcome,
-    }
+    a, action = step.analysis, step.action
+    return StepRecord(
+        index=step.index,
+        camera=Pose.from_matrix(step.T_base_cam) if step.T_base_cam is not None else None,
+        view=view,
+        overlay=overlay,
+        overlay_source=step.overlay_source,
+        analysis=None if a is None else AnalysisRecord(reasoning=a.reasoning, answerable=a.answerable, answer=a.answer,
+                                                      confidence=a.confidence),
+        calls=tuple(step.calls),
+        attempts=tuple(step.attempts),
+        action=None if action is None else ActionRecord(
+            description=action.describe(), vertex=action.vertex, grid_coords=tuple(action.grid_coords),
+            position=tuple(action.position_base), rot_x_deg=action.rot_x_deg, rot_y_deg=action.rot_y_deg),
+        motion=None if step.motion is None else MotionRecord(**step.motion),
+        outcome=step.outcome,
+    )
 
 
-def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any]) -> Path:
-    """Write the episode folder; returns the path of ``episode.json``.
+def _space_and_formats(episode: Episode) -> tuple[ActionSpaceRecord | None, dict[str, str]]:
+    """The action space's facts and the reply formats its prompts were given, built as the loop built them."""
+    from apvlm.episode.actions import ACTION_SPACES
+    from apvlm.episode.loop import reply_models
+    from apvlm.vlm.replies import AnalyzerReply
+    from apvlm.vlm.schema import reply_format_text
+
+    formats = {"analyzer": reply_format_text(AnalyzerReply)}
+    space = ACTION_SPACES.get(episode.config.action_space)
+    if space is None:  # a baseline: its own prompts' formats are not recorded
+        return None, formats
+    if space.moves and episode.grid is not None:
+        policy, one_call = reply_models(space, episode.grid)
+        formats.update(policy=reply_format_text(policy), one_call=reply_format_text(one_call))
+    facts = ActionSpaceRecord(name=space.name, grid=space.grid, target=space.target, rotations=tuple(space.rotations),
+                              labels=space.labels, home_image=space.home_image, rotation_deg=space.rotation_deg,
+                              plane_camera_height=space.plane_camera_height,
+                              min_camera_height=space.min_camera_height)
+    return facts, formats
+
+
+def _camera(episode: Episode) -> CameraRecord | None:
+    if not episode.steps:
+        return None
+    k = episode.steps[0].observation.intrinsics
+    return CameraRecord(width=k.width, height=k.height, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy,
+                        dist=tuple(float(c) for c in k.dist))
+
+
+def episode_record(episode: Episode, *, steps: tuple[StepRecord, ...], meta: dict[str, Any],
+                   world: Any = None) -> EpisodeRecord:
+    """The record of a finished episode (its step records already made, images written)."""
+    space, formats = _space_and_formats(episode)
+    c = episode.config
+    return EpisodeRecord(
+        apvlm_version=__version__,
+        git_revision=git_revision(),
+        **meta,
+        action_space=c.action_space,
+        mode=c.mode,
+        config=RunConfigRecord(max_iterations=c.max_iterations, confidence_threshold=c.confidence_threshold,
+                               max_reasks=c.max_reasks, on_refused=c.on_refused),
+        query=episode.query,
+        success=episode.success,
+        answer=episode.answer,
+        confidence=episode.confidence,
+        best_guess=episode.best_guess,
+        termination=episode.termination,
+        metrics=Metrics(**episode.metrics),
+        trajectory=tuple(tuple(round(float(c), 6) for c in p) for p in episode.trajectory),
+        steps=steps,
+        space=space,
+        grid=GridRecord.from_grid(episode.grid) if episode.grid is not None else None,
+        reply_formats=formats,
+        camera=_camera(episode),
+        layout=scene_record(world) if world is not None else None,
+    )
+
+
+def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any], world: Any = None) -> Path:
+    """Write the episode folder (``episode.json``, ``calls.jsonl``, the images); returns the path of ``episode.json``.
 
     Args:
         episode: The finished episode.
         out: The folder (created if needed).
-        meta: Run identity: scene, robot, vlm, seed, the resolved configuration, timing.
+        meta: Run identity: ``scene`` and any of ``robot``, ``vlm``, ``seed``, ``home``, ``goal``
+            (:class:`Pose`), ``answers``, ``llm``, ``wall_time_s`` (see :class:`EpisodeSummary`).
+        world: The world the episode ran in, for the table's markers and objects (see
+            :func:`apvlm.records.scene.scene_record`); without it the record has no layout.
     """
+    out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     # A rerun into the same folder replaces the earlier run's log and images, never mixes with them.
     for stale in [out / "calls.jsonl", *out.glob("step_*_view.png"), *out.glob("step_*_overlay.png")]:
         stale.unlink(missing_ok=True)
-    log_path = out / "calls.jsonl"
-    log = CallLog(log_path)
+    log = CallLog(out / "calls.jsonl")
     for step in episode.steps:
         for call in step.calls:
             log.append(call)
-    record = {
-        "apvlm_version": __version__,
-        "git_revision": git_revision(),
-        **meta,
-        "action_space": episode.config.action_space,
-        "mode": episode.config.mode,
-        "config": {
-            "max_iterations": episode.config.max_iterations,
-            "confidence_threshold": episode.config.confidence_threshold,
-            "max_reasks": episode.config.max_reasks,
-            "on_refused": episode.config.on_refused,
-        },
-        "query": episode.query,
-        "success": episode.success,
-        "answer": episode.answer,
-        "confidence": episode.confidence,
-        "best_guess": episode.best_guess,
-        "termination": episode.termination,
-        "metrics": episode.metrics,
-        "trajectory": [[round(float(c), 6) for c in p] for p in episode.trajectory],
-        "steps": [_step_json(s, out) for s in episode.steps],
-    }
-    path = out / "episode.json"
-    write_atomic(path, json.dumps(record, indent=2) + "\n")
+    steps = tuple(_step_record(s, out) for s in episode.steps)
+    record = episode_record(episode, steps=steps, meta=meta, world=world)
+    path = out / EPISODE_FILE
+    write_atomic(path, record.model_dump_json(indent=2) + "\n")
     return path
+
+
+def read_episode(folder: str | Path) -> EpisodeRecord:
+    """The record of an episode folder (``folder/episode.json``).
+
+    Raises:
+        RecordVersionError: The record was written in another schema version.
+        RecordError: There is no readable ``episode.json``, or a field is missing or invalid.
+    """
+    file = Path(folder) / EPISODE_FILE
+    try:
+        data = json.loads(file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise RecordError(f"{file} does not exist; pass an episode folder written by `apvlm run --out`") from None
+    except (OSError, ValueError) as exc:
+        raise RecordError(f"cannot read {file}: {exc}") from None
+    return validate_record(EpisodeRecord, data, source=str(file))

@@ -1,21 +1,21 @@
-"""Reading an episode folder for display: ``episode.json`` joined with the prompts of ``calls.jsonl``.
+"""Reading an episode folder for display: its record, and the prompt of each VLM call.
 
-``episode.json`` keeps each call without its prompt variables (they can be long); ``calls.jsonl``
-keeps them. The prompt a model was shown is rebuilt from the packaged template and those
-variables, the same way the client built it (:func:`apvlm.vlm.schema.reply_format_text` fills
-``$reply_format`` from the reply model). When the packaged template has changed since the run
-(its sha256 differs from the recorded one) the page says so rather than showing a wrong prompt
-as if it were the right one.
+The record keeps each call's prompt variables and the ``$reply_format`` text each prompt was
+given, so the prompt a model was shown is the packaged template rendered with them, as the
+client rendered it. When the packaged template has changed since the run (its sha256 differs
+from the recorded one) the page says so rather than showing a wrong prompt as if it were the
+right one.
 """
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
+from apvlm.records.episode import EpisodeRecord, StepRecord, read_episode
+from apvlm.records.errors import RecordError, RecordVersionError
 from apvlm.viewer.errors import ViewerError
+from apvlm.vlm import CallRecord
 
 __all__ = ["EpisodeFolder", "PromptText", "load_episode_folder", "rebuild_prompt"]
 
@@ -39,128 +39,59 @@ class EpisodeFolder:
 
     Attributes:
         path: The folder.
-        record: The parsed ``episode.json``.
-        prompts: Per step, per call, the rebuilt prompt (same nesting as ``record["steps"]``).
+        record: Its ``episode.json``.
+        prompts: Per step, per call, the rebuilt prompt (same nesting as ``record.steps``).
     """
 
     path: Path
-    record: dict[str, Any]
+    record: EpisodeRecord
     prompts: list[list[PromptText]] = field(default_factory=list)
 
     @property
-    def steps(self) -> list[dict[str, Any]]:
+    def steps(self) -> tuple[StepRecord, ...]:
         """The record's steps."""
-        return list(self.record.get("steps") or [])
+        return self.record.steps
 
 
-def _reply_format(prompt_name: str, action_space: str | None) -> str | None:
-    """The ``$reply_format`` text the client added, from the reply model of this prompt."""
-    try:
-        from apvlm.episode.actions import action_space as space_named, make_grid
-        from apvlm.episode.loop import reply_models
-        from apvlm.vlm.replies import AnalyzerReply
-        from apvlm.vlm.schema import reply_format_text
-
-        if prompt_name == "analyzer":
-            return reply_format_text(AnalyzerReply)
-        if action_space is None or prompt_name not in ("policy", "one_call"):
-            return None
-        space = space_named(action_space)
-        grid = make_grid(space)
-        if grid is None:
-            return None
-        policy, one_call = reply_models(space, grid)
-        model = policy if prompt_name == "policy" else one_call
-        return reply_format_text(model)
-    except Exception:  # noqa: BLE001 - a reply model we cannot rebuild leaves a placeholder, not a crash
-        return None
-
-
-def rebuild_prompt(call: dict[str, Any], *, action_space: str | None = None) -> PromptText:
-    """The prompt text of a call record from ``calls.jsonl`` (which holds its ``variables``).
+def rebuild_prompt(call: CallRecord, *, reply_formats: dict[str, str]) -> PromptText:
+    """The prompt text of a recorded call.
 
     Args:
-        call: A CallRecord as a dict, with ``prompt_name``, ``prompt_hash`` and ``variables``.
-        action_space: The episode's action space, to rebuild the policy's reply format.
+        call: The call, with its ``prompt_name``, ``prompt_hash`` and ``variables``.
+        reply_formats: Prompt name -> the ``$reply_format`` text the run's client filled in.
     """
     from apvlm.vlm.prompt import load_prompt
 
-    name = call.get("prompt_name")
-    variables = call.get("variables")
-    if not name:
-        return PromptText("", "the call record names no prompt")
-    if variables is None:
-        return PromptText("", "calls.jsonl has no variables for this call")
+    name = call.prompt_name
     try:
         prompt = load_prompt(name)
     except Exception as exc:  # noqa: BLE001 - e.g. a prompt file given on the command line
         return PromptText("", f"prompt {name!r} is not a packaged template ({exc})")
-    values = {k: str(v) for k, v in variables.items()}
+    values = dict(call.variables)
     if "reply_format" in prompt.variables and "reply_format" not in values:
-        values["reply_format"] = _reply_format(name, action_space) or "[reply format: the reply model's JSON schema]"
+        values["reply_format"] = reply_formats.get(name, "[reply format: the reply model's JSON schema]")
     try:
         text = prompt.render(values)
     except Exception as exc:  # noqa: BLE001 - a template that changed its variables since the run
         return PromptText("", f"cannot rebuild prompt {name!r}: {exc}")
-    recorded = call.get("prompt_hash")
-    if recorded and recorded != prompt.sha256:
+    if call.prompt_hash != prompt.sha256:
         return PromptText(text, f"the packaged template {name!r} has changed since this run; this is today's text")
     return PromptText(text)
 
 
-def _read_calls(path: Path) -> list[dict[str, Any]]:
-    if not path.is_file():
-        return []
-    calls = []
-    for line in path.read_text(encoding="utf-8").splitlines():
-        line = line.strip()
-        if not line:
-            continue
-        try:
-            calls.append(json.loads(line))
-        except json.JSONDecodeError:
-            continue  # a torn last line of a killed run; the episode.json still holds the replies
-    return calls
-
-
-def _join_prompts(steps: list[dict[str, Any]], logged: list[dict[str, Any]], action_space: str | None
-                  ) -> list[list[PromptText]]:
-    # Calls are logged in step order; the request hash confirms the pairing, so a log from a
-    # different run (a folder reused by hand) is not shown as this run's prompts.
-    by_hash: dict[str, list[dict[str, Any]]] = {}
-    for call in logged:
-        by_hash.setdefault(call.get("request_hash") or "", []).append(call)
-    flat = iter(logged)
-    prompts: list[list[PromptText]] = []
-    for step in steps:
-        row = []
-        for call in step.get("calls") or []:
-            h = call.get("request_hash") or ""
-            match = by_hash.get(h, []).pop(0) if by_hash.get(h) else None
-            if match is None and not h:
-                match = next(flat, None)
-            row.append(rebuild_prompt(match, action_space=action_space) if match is not None
-                       else PromptText("", "this call is not in calls.jsonl"))
-        prompts.append(row)
-    return prompts
-
-
 def load_episode_folder(path: str | Path) -> EpisodeFolder:
-    """Load ``path/episode.json`` and the prompts of ``path/calls.jsonl``.
+    """Load ``path/episode.json`` and rebuild its prompts.
 
     Raises:
+        RecordVersionError: The record was written in another schema version (one line naming both).
         ViewerError: The folder has no readable ``episode.json``.
     """
     folder = Path(path)
-    file = folder / "episode.json"
     try:
-        record = json.loads(file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ViewerError(f"{file} does not exist; pass an episode folder written by `apvlm run --out`") from None
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ViewerError(f"cannot read {file}: {exc}") from None
-    if not isinstance(record, dict):
-        raise ViewerError(f"{file} does not hold an episode record (a JSON object)")
-    steps = list(record.get("steps") or [])
-    prompts = _join_prompts(steps, _read_calls(folder / "calls.jsonl"), record.get("action_space"))
+        record = read_episode(folder)
+    except RecordVersionError:
+        raise
+    except RecordError as error:
+        raise ViewerError(str(error)) from None
+    prompts = [[rebuild_prompt(c, reply_formats=record.reply_formats) for c in step.calls] for step in record.steps]
     return EpisodeFolder(folder, record, prompts)

@@ -14,8 +14,12 @@ from typing import Any
 
 import numpy as np
 
+from apvlm.core.files import write_atomic
+from apvlm.records.episode import EpisodeRecord, EpisodeSummary, StepRecord
+from apvlm.records.pose import Pose
 from apvlm.viewer.episode_folder import EpisodeFolder, PromptText, load_episode_folder
-from apvlm.viewer.page import esc, image_src, page_html, thumbnail_src, write_text_atomic
+from apvlm.viewer.page import esc, image_src, page_html, thumbnail_src
+from apvlm.vlm import CallRecord
 from apvlm.viewer.path_plot import path_plot_svg, plot_data
 from apvlm.viewer.scene_layout import scene_layout
 
@@ -39,11 +43,9 @@ _METRICS = (
 )
 
 
-def outcome_of(record: dict[str, Any]) -> str:
+def outcome_of(record: EpisodeSummary) -> str:
     """``correct``, ``wrong`` (an answer that is not accepted) or ``no answer``."""
-    if record.get("success"):
-        return "correct"
-    return "wrong" if record.get("answer") else "no answer"
+    return record.outcome
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -60,42 +62,39 @@ def _xyz(p: Any) -> str:
     return "(" + ", ".join(f"{float(c):.3f}" for c in p) + ")" if p is not None else "?"
 
 
-def _tilt_deg(pose: dict[str, Any] | None) -> float | None:
-    from apvlm.core.geometry import quat_to_matrix
-
-    if not pose or "quat_wxyz" not in pose:
+def _tilt_deg(pose: Pose | None) -> float | None:
+    if pose is None:
         return None
-    forward = quat_to_matrix(pose["quat_wxyz"])[:, 2]
+    forward = pose.forward()
     return float(np.rad2deg(np.arccos(np.clip(-forward[2], -1.0, 1.0))))
 
 
-def _verdict(record: dict[str, Any]) -> str:
-    outcome = outcome_of(record)
+def _verdict(record: EpisodeRecord) -> str:
+    outcome = record.outcome
     cls = "ok" if outcome == "correct" else "bad"
-    m = record.get("metrics") or {}
-    answer = f"“{esc(record.get('answer'))}”" if record.get("answer") else "no answer"
-    accepted = ", ".join(record.get("answers") or [])
-    conf = record.get("confidence")
+    m = record.metrics
+    answer = f"“{esc(record.answer)}”" if record.answer else "no answer"
+    accepted = ", ".join(record.answers)
     return (f'<div class="card verdict {cls}"><b>{answer}</b> <span class="badge {cls}">{outcome}</span>'
-            + (f' · confidence {conf:.2f}' if isinstance(conf, (int, float)) and record.get("answer") else "")
-            + f' · ended by <b>{esc(record.get("termination"))}</b> after {esc(m.get("iterations"))} iteration(s) '
-            f'and {esc(m.get("moves"))} move(s)'
+            + (f' · confidence {record.confidence:.2f}' if record.answer else "")
+            + f' · ended by <b>{esc(record.termination)}</b> after {esc(m.iterations)} iteration(s) '
+            f'and {esc(m.moves)} move(s)'
             + (f'<div class="muted">accepted answers: {esc(accepted)}</div>' if accepted else "") + '</div>')
 
 
-def _identity(record: dict[str, Any]) -> str:
-    cfg = record.get("config") or {}
-    rows = [("robot", record.get("robot")), ("action space", record.get("action_space")),
-            ("VLM", record.get("vlm")), ("mode", record.get("mode")), ("seed", record.get("seed")),
+def _identity(record: EpisodeRecord) -> str:
+    cfg = record.config.model_dump()
+    rows = [("robot", record.robot), ("action space", record.action_space),
+            ("VLM", record.vlm), ("mode", record.mode), ("seed", record.seed),
             ("configuration", ", ".join(f"{k} = {v}" for k, v in cfg.items())),
-            ("apvlm", f'{record.get("apvlm_version", "")} {(record.get("git_revision") or "")[:10]}'.strip()),
-            ("wall time", f'{record["wall_time_s"]:.1f} s' if isinstance(record.get("wall_time_s"), (int, float)) else None)]
+            ("apvlm", f'{record.apvlm_version} {(record.git_revision or "")[:10]}'.strip()),
+            ("wall time", f'{record.wall_time_s:.1f} s' if record.wall_time_s is not None else None)]
     return '<table class="kv">' + "".join(f"<tr><td>{esc(k)}</td><td>{esc(v)}</td></tr>" for k, v in rows
                                           if v not in (None, "")) + "</table>"
 
 
-def _metrics(record: dict[str, Any]) -> str:
-    m = record.get("metrics") or {}
+def _metrics(record: EpisodeRecord) -> str:
+    m = record.metrics.model_dump()
     rows = []
     for key, label, unit, meaning in _METRICS:
         if key not in m:
@@ -108,7 +107,7 @@ def _metrics(record: dict[str, Any]) -> str:
             '</tr></thead><tbody>' + "".join(rows) + "</tbody></table>")
 
 
-def _plots(record: dict[str, Any]) -> str:
+def _plots(record: EpisodeRecord) -> str:
     layout = scene_layout(record)
     data = plot_data(record, layout)
     top = path_plot_svg(data, view="top")
@@ -145,61 +144,56 @@ def _pretty(text: str | None) -> str:
         return text
 
 
-def _call(call: dict[str, Any], prompt: PromptText) -> str:
-    ok = call.get("outcome") == "ok"
-    tokens = f'{call.get("tokens_in") or 0} + {call.get("tokens_out") or 0} tokens'
-    latency = f'{call["latency_s"]:.2f} s' if isinstance(call.get("latency_s"), (int, float)) else ""
-    flags = [f for f, on in (("re-asked", call.get("reasked")), ("cache hit", call.get("cache_hit")),
-                             ("replayed", call.get("replayed"))) if on]
-    summary = (f'{esc(call.get("prompt_name"))} call · <span class="badge {"ok" if ok else "bad"}">'
-               f'{esc(call.get("outcome"))}</span> · {esc(call.get("model"))} · {tokens} · {latency}'
+def _call(call: CallRecord, prompt: PromptText) -> str:
+    tokens = f'{call.tokens_in or 0} + {call.tokens_out or 0} tokens'
+    latency = f'{call.latency_s:.2f} s'
+    flags = [f for f, on in (("re-asked", call.reasked), ("cache hit", call.cache_hit),
+                             ("replayed", call.replayed)) if on]
+    summary = (f'{esc(call.prompt_name)} call · <span class="badge {"ok" if call.ok else "bad"}">'
+               f'{esc(call.outcome.value)}</span> · {esc(call.model)} · {tokens} · {latency}'
                + (" · " + ", ".join(flags) if flags else ""))
-    n_images = len(call.get("image_hashes") or [])
-    body = [f'<div class="muted">{n_images} image(s) sent · prompt sha256 {esc((call.get("prompt_hash") or "")[:12])}</div>']
-    if call.get("error"):
-        body.append(f'<div class="note">error: {esc(call.get("error"))}</div>')
+    body = [f'<div class="muted">{len(call.image_hashes)} image(s) sent · prompt sha256 {esc(call.prompt_hash[:12])}</div>']
+    if call.error:
+        body.append(f'<div class="note">error: {esc(call.error)}</div>')
     body.append("<div class=\"row2\"><div><h4>prompt</h4>"
                 + (f'<div class="note">{esc(prompt.note)}</div>' if prompt.note else "")
                 + (f"<pre>{esc(prompt.text)}</pre>" if prompt.text else "")
-                + f"</div><div><h4>reply</h4><pre>{esc(_pretty(call.get('reply_text'))) or '(no reply)'}</pre></div></div>")
+                + f"</div><div><h4>reply</h4><pre>{esc(_pretty(call.reply_text)) or '(no reply)'}</pre></div></div>")
     return f"<details><summary>{summary}</summary>{''.join(body)}</details>"
 
 
-def _analysis(step: dict[str, Any]) -> str:
-    a = step.get("analysis")
-    if not a:
+def _analysis(step: StepRecord) -> str:
+    a = step.analysis
+    if a is None:
         return '<div><b>Analyzer:</b> <span class="badge bad">no verdict</span> (the call failed)</div>'
-    if a.get("answerable"):
-        head = f'<span class="badge ok">answerable</span> “{esc(a.get("answer"))}”, confidence {float(a.get("confidence", 0)):.2f}'
+    if a.answerable:
+        head = f'<span class="badge ok">answerable</span> “{esc(a.answer)}”, confidence {a.confidence:.2f}'
     else:
         head = '<span class="badge">not answerable</span>'
-    return f'<div><b>Analyzer:</b> {head} — <span class="muted">{esc(a.get("reasoning"))}</span></div>'
+    return f'<div><b>Analyzer:</b> {head} — <span class="muted">{esc(a.reasoning)}</span></div>'
 
 
-def _decision(step: dict[str, Any]) -> str:
+def _decision(step: StepRecord) -> str:
     parts = []
-    action = step.get("action")
-    policy_called = any(c.get("prompt_name") in ("policy", "one_call") for c in step.get("calls") or [])
-    if action:
-        rot = [f"rot_x {action.get('rot_x_deg', 0):+d}°" if action.get("rot_x_deg") else "",
-               f"rot_y {action.get('rot_y_deg', 0):+d}°" if action.get("rot_y_deg") else ""]
+    action = step.action
+    if action is not None:
+        rot = [f"rot_x {action.rot_x_deg:+d}°" if action.rot_x_deg else "",
+               f"rot_y {action.rot_y_deg:+d}°" if action.rot_y_deg else ""]
         rot_text = ", ".join(r for r in rot if r) or "no rotation (looking straight down)"
-        parts.append(f'<div><b>Policy:</b> go to <b>{esc(action.get("description"))}</b>, {esc(rot_text)} → camera '
-                     f'target {esc(_xyz(action.get("position")))} m</div>')
-    elif policy_called:
+        parts.append(f'<div><b>Policy:</b> go to <b>{esc(action.description)}</b>, {esc(rot_text)} → camera '
+                     f'target {esc(_xyz(action.position))} m</div>')
+    elif step.policy_asked:
         parts.append('<div><b>Policy:</b> <span class="badge bad">no executable action</span></div>')
-    attempts = step.get("attempts") or []
-    if attempts:
+    if step.attempts:
         items = "".join(f'<li><span class="badge {"ok" if a.endswith(": moved") else "bad"}">'
-                        f'{"moved" if a.endswith(": moved") else "refused"}</span> {esc(a)}</li>' for a in attempts)
+                        f'{"moved" if a.endswith(": moved") else "refused"}</span> {esc(a)}</li>' for a in step.attempts)
         parts.append(f'<div><b>Attempts</b> (each proposed action and what became of it):<ul>{items}</ul></div>')
-    motion = step.get("motion")
-    if motion:
-        if motion.get("ok"):
-            parts.append(f'<div><b>Motion:</b> {float(motion.get("length", 0)):.3f} m of camera path in '
-                         f'{float(motion.get("duration", 0)):.2f} s</div>')
+    motion = step.motion
+    if motion is not None:
+        if motion.ok:
+            parts.append(f'<div><b>Motion:</b> {motion.length:.3f} m of camera path in {motion.duration:.2f} s</div>')
         else:
-            parts.append(f'<div><b>Motion:</b> refused: {esc(motion.get("reason"))}</div>')
+            parts.append(f'<div><b>Motion:</b> refused: {esc(motion.reason)}</div>')
     return "".join(parts)
 
 
@@ -208,33 +202,31 @@ def _outcome_badge(outcome: str) -> str:
     return f'<span class="badge {cls}">{esc(outcome or "?")}</span>'
 
 
-def _step(ep: EpisodeFolder, k: int, step: dict[str, Any], *, embed: bool, page_dir: Path) -> str:
-    index = step.get("index", k)
-    pose = step.get("camera") or {}
+def _step(ep: EpisodeFolder, k: int, step: StepRecord, *, embed: bool, page_dir: Path) -> str:
+    index = step.index
+    pose = step.camera
     tilt = _tilt_deg(pose)
-    previous = ep.steps[k - 1].get("action") if k > 0 else None
-    where = "home view" if k == 0 else (f"reached by step {k - 1}'s action {previous.get('description')}"
+    previous = ep.steps[k - 1].action if k > 0 else None
+    where = "home view" if k == 0 else (f"reached by step {k - 1}'s action {previous.description}"
                                         if previous else "same place as before (no move)")
-    policy_called = any(c.get("prompt_name") in ("policy", "one_call") for c in step.get("calls") or [])
-    source = step.get("overlay_source")
-    overlay_caption = ("Enhanced Observation shown to the policy" if policy_called
+    overlay_caption = ("Enhanced Observation shown to the policy" if step.policy_asked
                        else "Enhanced Observation drawn but not shown: the analyzer answered first")
-    if source:
-        overlay_caption += f" (grid placed from: {source})"
-    figures = [f'<figure>{_image(ep.path, step.get("view"), alt=f"step {index} view", embed=embed, page_dir=page_dir)}'
+    if step.overlay_source:
+        overlay_caption += f" (grid placed from: {step.overlay_source})"
+    figures = [f'<figure>{_image(ep.path, step.view, alt=f"step {index} view", embed=embed, page_dir=page_dir)}'
                f'<figcaption>camera view at step {index} (what the analyzer judged)</figcaption></figure>']
-    if step.get("overlay"):
-        figures.append(f'<figure>{_image(ep.path, step.get("overlay"), alt=f"step {index} overlay", embed=embed, page_dir=page_dir)}'
+    if step.overlay:
+        figures.append(f'<figure>{_image(ep.path, step.overlay, alt=f"step {index} overlay", embed=embed, page_dir=page_dir)}'
                        f'<figcaption>{esc(overlay_caption)}</figcaption></figure>')
     prompts = ep.prompts[k] if k < len(ep.prompts) else []
     calls = [
         _call(c, prompts[j] if j < len(prompts) else PromptText("", "no prompt"))
-        for j, c in enumerate(step.get("calls") or [])
+        for j, c in enumerate(step.calls)
     ]
     tilt_text = f", tilted {tilt:.0f}° from straight down" if tilt is not None else ""
     return (f'<article class="card step" id="step-{index}" data-step="{index}">'
-            f'<h3>Step {index} · {esc(where)} · {_outcome_badge(step.get("outcome") or "")}</h3>'
-            f'<div class="muted">camera at {esc(_xyz(pose.get("position")))} m{esc(tilt_text)}</div>'
+            f'<h3>Step {index} · {esc(where)} · {_outcome_badge(step.outcome)}</h3>'
+            f'<div class="muted">camera at {esc(_xyz(pose.position if pose else None))} m{esc(tilt_text)}</div>'
             f'<div class="images">{"".join(figures)}</div>'
             f'{_analysis(step)}{_decision(step)}'
             f'<h4>VLM calls ({len(calls)}) — click to see the prompt and the reply</h4>{"".join(calls)}</article>')
@@ -242,12 +234,11 @@ def _step(ep: EpisodeFolder, k: int, step: dict[str, Any], *, embed: bool, page_
 
 def _strip(ep: EpisodeFolder, *, embed: bool, page_dir: Path) -> str:
     links = []
-    for k, step in enumerate(ep.steps):
-        index = step.get("index", k)
-        name = step.get("view")
-        src = thumbnail_src(ep.path / name, embed=embed, relative_to=page_dir) if name else None
+    for step in ep.steps:
+        index = step.index
+        src = thumbnail_src(ep.path / step.view, embed=embed, relative_to=page_dir)
         img = f'<img class="rec" src="{src}" alt="step {index}">' if src else '<div class="missing">?</div>'
-        links.append(f'<a href="#step-{index}" title="{esc(step.get("outcome"))}">{img}step {index}</a>')
+        links.append(f'<a href="#step-{index}" title="{esc(step.outcome)}">{img}step {index}</a>')
     return '<nav class="strip">' + "".join(links) + "</nav>"
 
 
@@ -266,9 +257,9 @@ def episode_page_html(ep: EpisodeFolder, *, embed: bool = True, page_dir: Path |
     n = len(ep.steps)
     back = f'<p><a href="{esc(sweep_link)}">← back to the sweep</a></p>' if sweep_link else ""
     body = (
-        f'{back}<h1>{esc(r.get("scene"))}: {esc(r.get("query"))}</h1>'
-        f'<p class="sub">{esc(r.get("robot"))} · {esc(r.get("action_space"))} · {esc(r.get("vlm"))} · seed '
-        f'{esc(r.get("seed"))} · <span id="step-count">{n}</span> step(s)</p>'
+        f'{back}<h1>{esc(r.scene)}: {esc(r.query)}</h1>'
+        f'<p class="sub">{esc(r.robot)} · {esc(r.action_space)} · {esc(r.vlm)} · seed '
+        f'{esc(r.seed)} · <span id="step-count">{n}</span> step(s)</p>'
         f'{_verdict(r)}'
         f'<div class="row2"><div><h2>Run</h2>{_identity(r)}</div><div><h2>Metrics</h2>{_metrics(r)}</div></div>'
         f'<h2>Where the camera went</h2>{_plots(r)}'
@@ -279,7 +270,7 @@ def episode_page_html(ep: EpisodeFolder, *, embed: bool = True, page_dir: Path |
         + "".join(_step(ep, k, s, embed=embed, page_dir=page_dir) for k, s in enumerate(ep.steps))
         + "</section>"
     )
-    return page_html(title=f"apvlm episode: {r.get('scene')} ({r.get('action_space')}, {r.get('vlm')})", body=body)
+    return page_html(title=f"apvlm episode: {r.scene} ({r.action_space}, {r.vlm})", body=body)
 
 
 def write_episode_page(episode_dir: str | Path, *, embed: bool = True, out: str | Path | None = None,
@@ -293,9 +284,11 @@ def write_episode_page(episode_dir: str | Path, *, embed: bool = True, out: str 
         sweep_link: Relative link from the page back to a sweep page.
 
     Raises:
+        RecordVersionError: The record was written in another schema version.
         ViewerError: The folder has no readable ``episode.json``.
     """
     ep = load_episode_folder(episode_dir)
     path = Path(out) if out is not None else ep.path / EPISODE_PAGE
     path.parent.mkdir(parents=True, exist_ok=True)
-    return write_text_atomic(path, episode_page_html(ep, embed=embed, page_dir=path.parent, sweep_link=sweep_link))
+    write_atomic(path, episode_page_html(ep, embed=embed, page_dir=path.parent, sweep_link=sweep_link))
+    return path

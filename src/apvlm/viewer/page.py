@@ -14,7 +14,7 @@ import html
 import os
 from pathlib import Path
 
-__all__ = ["esc", "image_src", "thumbnail_src", "page_html", "write_text_atomic"]
+__all__ = ["esc", "image_src", "thumbnail_src", "page_html"]
 
 _CSS = """
 :root { --ok: #1a7f37; --bad: #c62828; --mid: #9a6700; --ink: #1f2328; --muted: #59636e; --line: #d1d9e0;
@@ -126,10 +126,3 @@ def page_html(*, title: str, body: str, script: str = "") -> str:
         f"<script>{script}\n{_STATUS_JS}</script>\n</body></html>\n"
     )
 
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a temporary file, so a reader never sees half a page."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path

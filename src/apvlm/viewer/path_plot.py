@@ -12,16 +12,14 @@ from __future__ import annotations
 
 import html
 from dataclasses import dataclass
-from typing import Any
-
 import numpy as np
 
+from apvlm.records.episode import EpisodeRecord
+from apvlm.records.pose import Pose
 from apvlm.viewer.scene_layout import SceneLayout
 
 __all__ = ["CameraMark", "PathPlotData", "path_plot_svg", "plot_data"]
 
-_TABLE_X = (-0.75, 0.75)  # the simulated table's top [m] (apvlm.world.sim.builder)
-_TABLE_Y = (-0.3, 0.9)
 _AXIS_NAMES = {0: "x", 1: "y", 2: "z"}
 _AXIS_HINTS = {0: "right in the home view", 1: "away from the robot", 2: "height above the table"}
 _PATH = "#1f6fd1"
@@ -64,32 +62,24 @@ class PathPlotData:
     final_ok: bool
 
 
-def _forward(pose: dict[str, Any] | None) -> tuple[np.ndarray, np.ndarray] | None:
-    from apvlm.core.geometry import quat_to_matrix
-
-    if not pose or "position" not in pose or "quat_wxyz" not in pose:
-        return None
-    R = quat_to_matrix(pose["quat_wxyz"])
-    return np.asarray(pose["position"], dtype=float), R[:, 2]
+def _mark(label: str, pose: Pose, title: str) -> CameraMark:
+    return CameraMark(label, np.asarray(pose.position, dtype=float), pose.forward(), title)
 
 
-def plot_data(record: dict[str, Any], layout: SceneLayout) -> PathPlotData:
+def plot_data(record: EpisodeRecord, layout: SceneLayout) -> PathPlotData:
     """Collect the plot's contents from an episode record."""
     marks = []
-    for step in record.get("steps") or []:
-        pf = _forward(step.get("camera"))
-        if pf is None:
+    for step in record.steps:
+        if step.camera is None:
             continue
-        verdict = (step.get("analysis") or {})
-        title = (f"step {step.get('index')}: camera at {np.round(pf[0], 3).tolist()} m; "
-                 f"{step.get('outcome') or ''}; answerable={verdict.get('answerable')}")
-        marks.append(CameraMark(str(step.get("index", len(marks))), pf[0], pf[1], title))
+        answerable = step.analysis.answerable if step.analysis is not None else None
+        title = (f"step {step.index}: camera at {np.round(step.camera.position, 3).tolist()} m; "
+                 f"{step.outcome}; answerable={answerable}")
+        marks.append(_mark(str(step.index), step.camera, title))
     goal = None
-    gf = _forward(record.get("goal"))
-    if gf is not None:
-        goal = CameraMark("G", gf[0], gf[1], f"goal view at {np.round(gf[0], 3).tolist()} m")
-    trajectory = np.asarray(record.get("trajectory") or np.empty((0, 3)), dtype=float).reshape(-1, 3)
-    return PathPlotData(layout, trajectory, tuple(marks), goal, bool(record.get("success")))
+    if record.goal is not None:
+        goal = _mark("G", record.goal, f"goal view at {np.round(record.goal.position, 3).tolist()} m")
+    return PathPlotData(layout, record.trajectory_array(), tuple(marks), goal, record.success)
 
 
 class _Frame:
@@ -194,13 +184,16 @@ def path_plot_svg(data: PathPlotData, *, view: str, max_width_px: int = 560, max
            f'<rect x="{f.left}" y="{f.top}" width="{f.width - f.left - f.right}" height="{f.height - f.top - f.bottom}" '
            'fill="#f4f6f8"/>']
     # The table: a top face from above, a slab from the side.
-    if view == "top":
-        table = np.array([[_TABLE_X[0], _TABLE_Y[0]], [_TABLE_X[1], _TABLE_Y[0]], [_TABLE_X[1], _TABLE_Y[1]],
-                          [_TABLE_X[0], _TABLE_Y[1]]])
-    else:
-        table = np.array([[_TABLE_Y[0], -0.04], [_TABLE_Y[1], -0.04], [_TABLE_Y[1], 0.0], [_TABLE_Y[0], 0.0]])
-    table = np.clip(table, lo, hi)
-    out.append(f'<polygon points="{f.pts(table)}" fill="#e9dcc5" stroke="#c9b48f"><title>table top (z = 0)</title></polygon>')
+    if L.table is not None:
+        c, h = np.asarray(L.table.centre), np.asarray(L.table.half_size)
+        (x0, y0, z0), (x1, y1, z1) = c - h, c + h
+        if view == "top":
+            table = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+        else:
+            table = np.array([[y0, z0], [y1, z0], [y1, z1], [y0, z1]])
+        table = np.clip(table, lo, hi)
+        out.append(f'<polygon points="{f.pts(table)}" fill="#e9dcc5" stroke="#c9b48f"><title>table top (z = 0)'
+                   '</title></polygon>')
     out += _ticks(f, axes)
     if len(L.grid_vertices_base):
         g = L.grid_vertices_base[:, list(axes)]

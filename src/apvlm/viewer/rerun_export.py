@@ -1,14 +1,15 @@
 """A rerun recording (``.rrd``) of an episode, for looking at it in 3D with the rerun viewer.
 
 Needs the optional extra ``rerun`` (``pip install 'apvlm[rerun]'``); written straight to a file,
-so no viewer has to run. Open it with ``rerun episode.rrd``.
+so no viewer has to run. Open it with ``rerun episode.rrd``. Everything comes from the episode
+record; nothing is simulated again.
 
 Entities (base frame, metres, z up):
 
-- ``world/scene/<body>/<geom>``: the table, marker cards and objects as boxes, cylinders,
-  capsules and ellipsoids, from the MuJoCo model of the episode's scene and seed (the robot's
-  meshes are left out).
-- ``world/grid/vertices`` and ``world/grid/lines``: the action space's grid, labelled.
+- ``world/scene/table``, ``world/scene/markers/marker_<id>`` and ``world/scene/obj_<name>/<k>``:
+  the table top, the marker cards and each object's primitives as boxes, cylinders, capsules
+  and ellipsoids, as the run placed them (the record's layout; absent when it has none).
+- ``world/grid/vertices`` and ``world/grid/lines``: the run's grid, labelled.
 - ``world/trajectory``: the camera's whole path; ``world/visited``: the step positions.
 - ``world/goal``: the goal view as a camera frustum.
 - ``world/steps/step_XX`` (static): each step's camera frustum with its image.
@@ -18,13 +19,16 @@ Entities (base frame, metres, z up):
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from apvlm.core.errors import ApvlmError
+from apvlm.records.episode import CameraRecord, StepRecord, read_episode
+from apvlm.records.errors import RecordError, RecordVersionError
+from apvlm.records.pose import Pose
+from apvlm.records.scene import SceneRecord
 
 __all__ = ["RerunExportError", "write_rerun_recording", "RRD_NAME"]
 
@@ -43,87 +47,74 @@ def _rerun():
     return rr
 
 
-def _quat_xyzw(quat_wxyz: list[float]) -> list[float]:
+def _quat(rr: Any, quat_wxyz: tuple[float, float, float, float]) -> Any:
     w, x, y, z = quat_wxyz
-    return [x, y, z, w]
+    return rr.Quaternion(xyzw=[x, y, z, w])
 
 
-def _geom_colour(model: Any, g: int) -> list[int]:
-    rgba = model.geom_rgba[g]
-    matid = model.geom_matid[g]
-    # A geom without its own colour keeps MuJoCo's default grey and takes its material's.
-    if matid >= 0 and np.allclose(rgba, [0.5, 0.5, 0.5, 1.0]):
-        rgba = model.mat_rgba[matid]
+def _colour(rgba: tuple[float, ...]) -> list[int]:
     return [int(round(255 * c)) for c in rgba]
 
 
-def _log_scene(rr: Any, rec: Any, world: Any) -> int:
-    """Log the table, markers and objects; returns the number of geoms logged."""
-    import mujoco
-
-    model, data = world.model, world.data
-    mujoco.mj_forward(model, data)
-    robot = world.built.robot_bodies
+def _log_scene(rr: Any, rec: Any, layout: SceneRecord) -> int:
+    """Log the table, marker cards and objects; returns the number of shapes logged."""
     count = 0
-    for g in range(model.ngeom):
-        body = int(model.geom_bodyid[g])
-        if body in robot:
-            continue
-        kind = int(model.geom_type[g])
-        size = model.geom_size[g]
-        name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_GEOM, g) or f"geom_{g}"
-        body_name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, body) or "world"
-        path = f"world/scene/{body_name.replace('/', '_')}/{name.replace('/', '_')}"
-        pos = data.geom_xpos[g]
-        R = data.geom_xmat[g].reshape(3, 3)
-        from apvlm.core.geometry import matrix_to_quat
-
-        quat = rr.Quaternion(xyzw=_quat_xyzw(list(matrix_to_quat(R))))
-        colour = _geom_colour(model, g)
-        if kind == mujoco.mjtGeom.mjGEOM_BOX:
-            archetype = rr.Boxes3D(centers=[pos], half_sizes=[size], quaternions=[quat], colors=[colour],
-                                   fill_mode="solid")
-        elif kind == mujoco.mjtGeom.mjGEOM_CYLINDER:
-            archetype = rr.Cylinders3D(centers=[pos], radii=[size[0]], lengths=[2 * size[1]], quaternions=[quat],
-                                       colors=[colour], fill_mode="solid")
-        elif kind == mujoco.mjtGeom.mjGEOM_CAPSULE:
-            archetype = rr.Capsules3D(translations=[pos], radii=[size[0]], lengths=[2 * size[1]],
-                                      quaternions=[quat], colors=[colour])
-        elif kind in (mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_ELLIPSOID):
-            radii = [size[0]] * 3 if kind == mujoco.mjtGeom.mjGEOM_SPHERE else size
-            archetype = rr.Ellipsoids3D(centers=[pos], half_sizes=[radii], quaternions=[quat], colors=[colour],
-                                        fill_mode="solid")
-        else:
-            continue  # the floor plane and anything else without a closed shape
-        rec.log(path, archetype, static=True)
+    if layout.table is not None:
+        rec.log("world/scene/table", rr.Boxes3D(centers=[layout.table.centre], half_sizes=[layout.table.half_size],
+                                                colors=[_colour(layout.table.rgba)], fill_mode="solid"), static=True)
         count += 1
+    half = 0.5 * layout.card_size
+    for marker in layout.markers:
+        rec.log(f"world/scene/markers/marker_{marker.id}",
+                rr.Boxes3D(centers=[marker.pose.position], half_sizes=[[half, half, 0.0005]],
+                           quaternions=[_quat(rr, marker.pose.quat_wxyz)], colors=[[20, 20, 20, 255]],
+                           fill_mode="solid"), static=True)
+        count += 1
+    for obj in layout.objects:
+        for k, part in enumerate(obj.parts):
+            pos, quat, colour = [part.pose.position], [_quat(rr, part.pose.quat_wxyz)], [_colour(part.rgba)]
+            size = part.size
+            if part.type == "box":
+                archetype = rr.Boxes3D(centers=pos, half_sizes=[size[:3]], quaternions=quat, colors=colour,
+                                       fill_mode="solid")
+            elif part.type == "cylinder":
+                archetype = rr.Cylinders3D(centers=pos, radii=[size[0]], lengths=[2 * size[1]], quaternions=quat,
+                                           colors=colour, fill_mode="solid")
+            elif part.type == "capsule":
+                archetype = rr.Capsules3D(translations=pos, radii=[size[0]], lengths=[2 * size[1]], quaternions=quat,
+                                          colors=colour)
+            else:  # sphere or ellipsoid
+                radii = [size[0]] * 3 if part.type == "sphere" else size[:3]
+                archetype = rr.Ellipsoids3D(centers=pos, half_sizes=[radii], quaternions=quat, colors=colour,
+                                            fill_mode="solid")
+            rec.log(f"world/scene/obj_{obj.name.replace('/', '_')}/{k}", archetype, static=True)
+            count += 1
     return count
 
 
-def _log_camera(rr: Any, rec: Any, path: str, pose: dict[str, Any], intrinsics: Any, *, static: bool,
+def _log_camera(rr: Any, rec: Any, path: str, pose: Pose, camera: CameraRecord, *, static: bool,
                 image: Path | None = None, colour: list[int] | None = None) -> None:
-    rec.log(path, rr.Transform3D(translation=pose["position"], quaternion=rr.Quaternion(xyzw=_quat_xyzw(pose["quat_wxyz"]))),
-            static=static)
-    rec.log(path, rr.Pinhole(image_from_camera=intrinsics.K, resolution=[intrinsics.width, intrinsics.height],
+    rec.log(path, rr.Transform3D(translation=pose.position, quaternion=_quat(rr, pose.quat_wxyz)), static=static)
+    rec.log(path, rr.Pinhole(image_from_camera=camera.K(), resolution=[camera.width, camera.height],
                              camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.08,
                              color=colour), static=static)
     if image is not None and image.is_file():
         rec.log(f"{path}/image", rr.EncodedImage(path=image), static=static)
 
 
-def _notes(step: dict[str, Any]) -> str:
-    a = step.get("analysis") or {}
-    lines = [f"## Step {step.get('index')}: {step.get('outcome')}", ""]
-    lines.append(f"**Analyzer:** {'answerable, ' + repr(a.get('answer')) if a.get('answerable') else 'not answerable'}"
-                 f" (confidence {float(a.get('confidence', 0)):.2f}): {a.get('reasoning', '')}" if a else "**Analyzer:** no verdict")
-    action = step.get("action")
-    if action:
-        lines.append(f"\n**Policy:** {action.get('description')}, rot_x {action.get('rot_x_deg')} deg, "
-                     f"rot_y {action.get('rot_y_deg')} deg -> {np.round(action.get('position'), 3).tolist()} m")
-    for attempt in step.get("attempts") or []:
+def _notes(step: StepRecord) -> str:
+    a = step.analysis
+    lines = [f"## Step {step.index}: {step.outcome}", ""]
+    lines.append(f"**Analyzer:** {'answerable, ' + repr(a.answer) if a.answerable else 'not answerable'}"
+                 f" (confidence {a.confidence:.2f}): {a.reasoning}" if a is not None else "**Analyzer:** no verdict")
+    action = step.action
+    if action is not None:
+        lines.append(f"\n**Policy:** {action.description}, rot_x {action.rot_x_deg} deg, "
+                     f"rot_y {action.rot_y_deg} deg -> {np.round(action.position, 3).tolist()} m")
+    for attempt in step.attempts:
         lines.append(f"- {attempt}")
-    for call in step.get("calls") or []:
-        lines.append(f"\n**{call.get('prompt_name')} reply** ({call.get('outcome')}):\n\n```\n{call.get('reply_text')}\n```")
+    for call in step.calls:
+        lines.append(f"\n**{call.prompt_name} reply** ({call.outcome.value}):\n\n```\n{call.reply_text}\n```")
     return "\n".join(lines)
 
 
@@ -134,64 +125,56 @@ def write_rerun_recording(episode_dir: str | Path, *, out: str | Path | None = N
     Args:
         episode_dir: A folder written by ``apvlm run --out``.
         out: Where to write the ``.rrd`` instead.
-        include_scene: Rebuild the simulated scene for the table and objects (needs MuJoCo; a
-            real-robot episode would pass False).
+        include_scene: Log the table, markers and objects of the record's layout.
 
     Raises:
+        RecordVersionError: The record was written in another schema version.
         RerunExportError: rerun-sdk is missing or the folder has no readable episode record.
     """
     rr = _rerun()
-    from apvlm.episode.actions import ACTION_SPACES, make_grid
-    from apvlm.perception.camera import Intrinsics
-
     folder = Path(episode_dir)
     try:
-        record = json.loads((folder / "episode.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise RerunExportError(f"cannot read {folder / 'episode.json'}: {exc}") from None
+        record = read_episode(folder)
+    except RecordVersionError:
+        raise
+    except RecordError as error:
+        raise RerunExportError(str(error)) from None
+    camera = record.camera
+    if camera is None:
+        raise RerunExportError(f"{folder / 'episode.json'} has no steps, so no camera to show")
     path = Path(out) if out is not None else folder / RRD_NAME
     path.parent.mkdir(parents=True, exist_ok=True)
-    rec = rr.RecordingStream("apvlm", recording_id=f"{record.get('scene')}-{record.get('action_space')}-"
-                                                   f"{record.get('vlm')}-s{record.get('seed')}")
+    rec = rr.RecordingStream("apvlm", recording_id=f"{record.scene}-{record.action_space}-{record.vlm}-s{record.seed}")
     rec.save(str(path))
     try:
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
-        intrinsics = Intrinsics.from_fovy(width=640, height=480, fovy_deg=42.5)
-        if include_scene:
-            from apvlm.core.scene import load_scene
-            from apvlm.world.sim.world import SimWorld
-
-            with SimWorld(load_scene(record["scene"]), record.get("robot", "panda"), seed=record.get("seed")) as world:
-                intrinsics = world.intrinsics
-                _log_scene(rr, rec, world)
-        space = ACTION_SPACES.get(str(record.get("action_space")))
-        grid = make_grid(space) if space is not None else None
+        if include_scene and record.layout is not None:
+            _log_scene(rr, rec, record.layout)
+        grid = record.grid
         if grid is not None:
-            rec.log("world/grid/vertices", rr.Points3D(grid.positions_base, labels=[v.label for v in grid.vertices],
-                                                       radii=0.004, colors=[[120, 130, 140]]), static=True)
-            rec.log("world/grid/lines", rr.LineStrips3D([grid.positions_base[list(e)] for e in grid.edges()],
+            positions = grid.positions_array()
+            rec.log("world/grid/vertices", rr.Points3D(positions, labels=list(grid.labels), radii=0.004,
+                                                       colors=[[120, 130, 140]]), static=True)
+            rec.log("world/grid/lines", rr.LineStrips3D([positions[list(e)] for e in grid.edges],
                                                         radii=0.001, colors=[[150, 160, 170]]), static=True)
-        trajectory = np.asarray(record.get("trajectory") or [], dtype=float).reshape(-1, 3)
+        trajectory = record.trajectory_array()
         if len(trajectory) > 1:
             rec.log("world/trajectory", rr.LineStrips3D([trajectory], radii=0.003, colors=[[31, 111, 209]]),
                     static=True)
-        steps = record.get("steps") or []
-        positions = [s["camera"]["position"] for s in steps if s.get("camera")]
-        if positions:
-            rec.log("world/visited", rr.Points3D(positions, labels=[f"step {s.get('index')}" for s in steps if s.get("camera")],
+        seen = [s for s in record.steps if s.camera is not None]
+        if seen:
+            rec.log("world/visited", rr.Points3D([s.camera.position for s in seen],
+                                                 labels=[f"step {s.index}" for s in seen],
                                                  radii=0.01, colors=[[31, 111, 209]]), static=True)
-        if record.get("goal"):
-            _log_camera(rr, rec, "world/goal", record["goal"], intrinsics, static=True, colour=[26, 150, 65])
-        for step in steps:
-            if not step.get("camera"):
-                continue
-            index = int(step.get("index", 0))
-            view = folder / step["view"] if step.get("view") else None
-            _log_camera(rr, rec, f"world/steps/step_{index:02d}", step["camera"], intrinsics, static=True, image=view)
-            rec.set_time("step", sequence=index)
-            _log_camera(rr, rec, "world/camera", step["camera"], intrinsics, static=False, image=view)
-            if step.get("overlay") and (folder / step["overlay"]).is_file():
-                rec.log("overlay", rr.EncodedImage(path=folder / step["overlay"]))
+        if record.goal is not None:
+            _log_camera(rr, rec, "world/goal", record.goal, camera, static=True, colour=[26, 150, 65])
+        for step in seen:
+            view = folder / step.view
+            _log_camera(rr, rec, f"world/steps/step_{step.index:02d}", step.camera, camera, static=True, image=view)
+            rec.set_time("step", sequence=step.index)
+            _log_camera(rr, rec, "world/camera", step.camera, camera, static=False, image=view)
+            if step.overlay and (folder / step.overlay).is_file():
+                rec.log("overlay", rr.EncodedImage(path=folder / step.overlay))
             rec.log("notes", rr.TextDocument(_notes(step), media_type=rr.MediaType.MARKDOWN))
     finally:
         rec.flush()

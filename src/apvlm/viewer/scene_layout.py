@@ -1,19 +1,20 @@
-"""What the path plots draw under the camera path: the objects, markers and grid of an episode.
+"""What the path plots draw under the camera path: the table, objects, markers and grid of an episode.
 
-Everything is rebuilt from the record without a simulator: the objects are placed from the scene
-file and the trial seed exactly as :class:`~apvlm.world.sim.world.SimWorld` places them
-(:func:`apvlm.world.sim.placement.place_scene` with ``default_rng(seed)``), and the grid is the
-action space's grid on the default reference marker. A scene file that is no longer where the
-record says leaves the objects out; the path is still drawn.
+All of it comes from the record (:attr:`apvlm.records.episode.EpisodeRecord.layout` and
+``grid``): the objects as the run placed them, the run's markers, and the grid anchored where the
+run's reference marker lay. A record without a layout (written without its world) leaves the
+table and objects out; the path is still drawn.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
 
 import cv2
 import numpy as np
+
+from apvlm.records.episode import EpisodeRecord
+from apvlm.records.scene import BoxRecord, PartRecord
 
 __all__ = ["ObjectOutline", "SceneLayout", "scene_layout"]
 
@@ -50,11 +51,12 @@ class SceneLayout:
     """The static things of an episode's table.
 
     Attributes:
-        objects: The scene's objects (empty when the scene could not be loaded).
+        objects: The scene's objects (empty when the record has no layout).
         markers_base: (K, 3) marker centres [m].
         marker_size: Marker side [m].
-        grid_vertices_base: (V, 3) grid vertices [m] (empty for NAP or unknown spaces).
+        grid_vertices_base: (V, 3) grid vertices [m] (empty for NAP and baselines).
         grid_edges: (E, 2) vertex index pairs of the grid lines.
+        table: The table top's box, or None when unknown.
         note: Why something is missing, or ``""``.
     """
 
@@ -63,11 +65,12 @@ class SceneLayout:
     marker_size: float
     grid_vertices_base: np.ndarray
     grid_edges: np.ndarray
+    table: BoxRecord | None = None
     note: str = ""
 
 
-def _part_points(part: Any) -> np.ndarray:
-    """Surface points of one primitive in its object's frame [m]."""
+def _part_points(part: PartRecord) -> np.ndarray:
+    """(N, 3) surface points of one primitive [m], base frame."""
     size = tuple(part.size) + (0.0, 0.0, 0.0)
     if part.type == "box":
         corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
@@ -82,40 +85,24 @@ def _part_points(part: Any) -> np.ndarray:
         local = _UNIT_SPHERE * size[0]
     else:  # ellipsoid
         local = _UNIT_SPHERE * np.array(size[:3])
-    return local @ np.asarray(part.R).T + np.asarray(part.pos)
+    T = part.pose.matrix()
+    return local @ T[:3, :3].T + T[:3, 3]
 
 
-def _objects(scene_name: str, seed: int | None) -> tuple[tuple[ObjectOutline, ...], str]:
-    from apvlm.core.scene import load_scene
-    from apvlm.world.sim.placement import place_scene
-
-    try:
-        scene = load_scene(scene_name)
-        placement = place_scene(scene, np.random.default_rng(seed) if seed is not None else None)
-    except Exception as exc:  # noqa: BLE001 - the plot still shows the path without the objects
-        return (), f"objects not drawn: scene {scene_name!r} cannot be loaded ({str(exc).splitlines()[0]})"
-    outlines = []
-    for placed in placement.objects:
-        local = np.vstack([_part_points(p) for p in placed.shape.parts])
-        T = placed.T_base_obj
-        rgba = placed.spec.rgba or placed.shape.rgba
-        outlines.append(ObjectOutline(placed.spec.name, local @ T[:3, :3].T + T[:3, 3], tuple(rgba),
-                                      bool(placed.spec.target)))
-    return tuple(outlines), ""
-
-
-def scene_layout(record: dict[str, Any]) -> SceneLayout:
-    """The table layout of an episode record (``scene``, ``seed``, ``action_space``)."""
-    from apvlm.episode.actions import ACTION_SPACES, make_grid
-    from apvlm.perception.markers import default_layout
-
-    objects, note = _objects(str(record.get("scene", "")), record.get("seed"))
-    layout = default_layout()
-    markers = np.array([m.position for m in layout.markers])
-    space = ACTION_SPACES.get(str(record.get("action_space")))
-    grid = make_grid(space) if space is not None else None
-    if grid is None:
+def scene_layout(record: EpisodeRecord) -> SceneLayout:
+    """The table layout of an episode record."""
+    layout = record.layout
+    if layout is None:
+        objects: tuple[ObjectOutline, ...] = ()
+        markers, marker_size, table = np.empty((0, 3)), 0.0, None
+        note = "table and objects not drawn: the record has no layout (it was written without its world)"
+    else:
+        objects = tuple(ObjectOutline(o.name, np.vstack([_part_points(p) for p in o.parts]), o.rgba, o.target)
+                        for o in layout.objects if o.parts)
+        markers = np.array([m.pose.position for m in layout.markers], dtype=float).reshape(-1, 3)
+        marker_size, table, note = layout.marker_size, layout.table, ""
+    if record.grid is None:
         vertices, edges = np.empty((0, 3)), np.empty((0, 2), dtype=int)
     else:
-        vertices, edges = grid.positions_base, grid.edges()
-    return SceneLayout(objects, markers, layout.size, vertices, edges, note)
+        vertices, edges = record.grid.positions_array(), record.grid.edges_array()
+    return SceneLayout(objects, markers, marker_size, vertices, edges, table, note)

@@ -1,9 +1,10 @@
 """The page of a sweep: summary tables with 95 % intervals, plots, and one row per episode.
 
-Input is the sweep folder's contract (issue 6): ``OUT/results.jsonl``, one JSON object per
-finished episode (the episode record, possibly without ``steps`` and ``trajectory``, plus
-``key`` and ``episode_dir``, relative to ``OUT``), and the episode folders. Nothing else of the
-sweep runner is assumed, so :func:`sweep_page_html` also takes any list of episode records.
+Input is the sweep folder's contract (issue 6): ``OUT/results.jsonl``, read by its one reader
+(:class:`apvlm.records.results.ResultsFile`: one :class:`~apvlm.records.results.ResultsLine` per
+episode, the first line of a key kept), and the episode folders (``episode_dir`` is relative to
+``OUT``). Nothing else of the sweep runner is assumed, so :func:`sweep_page_html` also takes any
+list of results lines.
 
 Rows can be filtered by scene, method, VLM, robot and outcome, and sorted by any column, with
 plain inline JavaScript. Each row links to its episode's page, which is written beside the
@@ -12,16 +13,16 @@ episode's images (not embedded: a sweep's pages would otherwise hold every image
 
 from __future__ import annotations
 
-import json
 import os
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
-from apvlm.viewer.episode_page import EPISODE_PAGE, outcome_of, write_episode_page
+from apvlm.core.files import write_atomic
+from apvlm.records.results import ResultsFile, ResultsLine
+from apvlm.records.summary import GroupSummary, summarise
+from apvlm.viewer.episode_page import EPISODE_PAGE, write_episode_page
 from apvlm.viewer.errors import ViewerError
-from apvlm.viewer.page import esc, page_html, write_text_atomic
-from apvlm.viewer.summary import GroupSummary, method_of, summarise
+from apvlm.viewer.page import esc, page_html
 
 __all__ = ["SWEEP_PAGE", "load_results", "sweep_page_html", "write_sweep_page"]
 
@@ -62,37 +63,19 @@ document.addEventListener('DOMContentLoaded', () => {
 """
 
 
-def _record_key(record: dict[str, Any]) -> str:
-    key = record.get("key")
-    if key is not None:
-        return json.dumps(key, sort_keys=True) if not isinstance(key, str) else key
-    return "|".join(str(record.get(f)) for f in ("scene", "robot", "action_space", "vlm", "mode", "seed"))
-
-
-def load_results(sweep_dir: str | Path) -> tuple[list[dict[str, Any]], int]:
-    """The records of ``sweep_dir/results.jsonl``, the last one per key, and the unreadable line count.
+def load_results(sweep_dir: str | Path) -> tuple[list[ResultsLine], int]:
+    """The lines of ``sweep_dir/results.jsonl`` (the first one per key) and the torn line count.
 
     Raises:
         ViewerError: There is no results file.
+        RecordVersionError: A line was written in another schema version.
+        RecordError: A line is not a results line.
     """
     path = Path(sweep_dir) / _RESULTS
     if not path.is_file():
         raise ViewerError(f"{path} does not exist; pass a folder written by `apvlm eval --out`")
-    records: dict[str, dict[str, Any]] = {}
-    bad = 0
-    for line in path.read_text(encoding="utf-8").splitlines():
-        if not line.strip():
-            continue
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError:
-            bad += 1  # a line torn by a killed sweep; the runner repairs it on its next start
-            continue
-        if isinstance(record, dict):
-            records[_record_key(record)] = record
-        else:
-            bad += 1
-    return list(records.values()), bad
+    read = ResultsFile(path).read()
+    return read.lines, read.torn
 
 
 def _pct(x: float) -> str:
@@ -112,13 +95,13 @@ def _summary_table(groups: list[GroupSummary], headers: Sequence[str], *, table_
     rows = []
     for g in groups:
         lo, hi = g.interval
-        m = g.means
+        m = g.mean
         rows.append("<tr>" + "".join(f"<td>{esc(k)}</td>" for k in g.key)
                     + f'<td class="num">{g.n}</td><td class="num">{g.successes}</td><td class="num">{_pct(g.rate)}</td>'
-                    f'<td>{_pct(lo)} – {_pct(hi)}</td><td class="num">{_pct(g.oracle_hits / g.n) if g.n else ""}</td>'
-                    f'<td class="num">{_num(m.get("tlp"))}</td><td class="num">{_num(m.get("pe"))}</td>'
-                    f'<td class="num">{_num(m.get("oe_deg"), 0)}</td><td class="num">{_num(m.get("iterations"), 1)}</td>'
-                    f'<td class="num">{_num(m.get("vlm_calls"), 1)}</td><td class="num">{_num(m.get("cost_usd"), 4)}</td></tr>')
+                    f'<td>{_pct(lo)} – {_pct(hi)}</td><td class="num">{_pct(g.osr) if g.n else ""}</td>'
+                    f'<td class="num">{_num(m("tlp"))}</td><td class="num">{_num(m("pe"))}</td>'
+                    f'<td class="num">{_num(m("oe_deg"), 0)}</td><td class="num">{_num(m("iterations"), 1)}</td>'
+                    f'<td class="num">{_num(m("vlm_calls"), 1)}</td><td class="num">{_num(m("cost_usd"), 4)}</td></tr>')
     return f'<table id="{table_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
 
 
@@ -148,47 +131,32 @@ def _rate_chart(groups: list[GroupSummary]) -> str:
     return "".join(out)
 
 
-def _link(sweep_dir: Path, page_dir: Path, record: dict[str, Any]) -> tuple[str | None, int | None]:
-    rel = record.get("episode_dir")
-    if not rel:
-        return None, None
-    href = Path(os.path.relpath(sweep_dir / rel / EPISODE_PAGE, page_dir)).as_posix()
-    n_steps = record.get("n_steps")
-    if n_steps is None and record.get("steps") is not None:
-        n_steps = len(record["steps"])
-    return href, n_steps
-
-
-def _episode_rows(records: Sequence[dict[str, Any]], sweep_dir: Path, page_dir: Path) -> str:
+def _episode_rows(records: Sequence[ResultsLine], sweep_dir: Path, page_dir: Path) -> str:
     rows = []
     for r in records:
-        m = r.get("metrics") or {}
-        outcome = outcome_of(r)
-        href, n_steps = _link(sweep_dir, page_dir, r)
-        if n_steps is None:
-            n_steps = m.get("iterations")
+        m = r.metrics
+        outcome = r.outcome
+        href = Path(os.path.relpath(sweep_dir / r.episode_dir / EPISODE_PAGE, page_dir)).as_posix()
         cls = "ok" if outcome == "correct" else "bad"
-        cost = m.get("cost_usd")
-        data = {"scene": r.get("scene"), "method": method_of(r), "vlm": r.get("vlm"), "robot": r.get("robot"),
-                "outcome": outcome}
+        data = {"scene": r.scene, "method": r.method, "vlm": r.vlm, "robot": r.robot, "outcome": outcome}
         attrs = " ".join(f'data-{k}="{esc(v)}"' for k, v in data.items())
-        page = f'<a href="{esc(href)}">open</a>' if href else '<span class="muted">no folder</span>'
         rows.append(
-            f'<tr {attrs}><td>{esc(r.get("scene"))}</td><td>{esc(r.get("robot"))}</td><td>{esc(method_of(r))}</td>'
-            f'<td>{esc(r.get("vlm"))}</td><td class="num">{esc(r.get("seed"))}</td>'
+            f'<tr {attrs}><td>{esc(r.scene)}</td><td>{esc(r.robot)}</td><td>{esc(r.method)}</td>'
+            f'<td>{esc(r.vlm)}</td><td class="num">{esc(r.seed)}</td>'
             f'<td data-v="{esc(outcome)}"><span class="badge {cls}">{esc(outcome)}</span></td>'
-            f'<td>{esc(r.get("answer"))}</td><td>{esc(r.get("termination"))}</td>'
-            f'<td class="num">{esc(n_steps)}</td><td class="num">{_num(m.get("tlp"))}</td>'
-            f'<td class="num">{_num(m.get("pe"))}</td><td class="num">{_num(m.get("oe_deg"), 0)}</td>'
-            f'<td class="num">{esc(m.get("vlm_calls"))}</td>'
-            f'<td class="num" data-v="{cost if cost is not None else -1}">{_num(cost, 4)}</td><td>{page}</td></tr>')
+            f'<td>{esc(r.answer)}</td><td>{esc(r.termination)}</td>'
+            f'<td class="num">{esc(r.n_steps)}</td><td class="num">{_num(m.tlp)}</td>'
+            f'<td class="num">{_num(m.pe)}</td><td class="num">{_num(m.oe_deg, 0)}</td>'
+            f'<td class="num">{esc(m.vlm_calls)}</td>'
+            f'<td class="num" data-v="{m.cost_usd}">{_num(m.cost_usd, 4)}</td>'
+            f'<td><a href="{esc(href)}">open</a></td></tr>')
     return "".join(rows)
 
 
-def _filters(records: Sequence[dict[str, Any]]) -> str:
-    fields = (("scene", "scene", lambda r: r.get("scene")), ("method", "method", method_of),
-              ("vlm", "VLM", lambda r: r.get("vlm")), ("robot", "robot", lambda r: r.get("robot")),
-              ("outcome", "outcome", outcome_of))
+def _filters(records: Sequence[ResultsLine]) -> str:
+    fields = (("scene", "scene", lambda r: r.scene), ("method", "method", lambda r: r.method),
+              ("vlm", "VLM", lambda r: r.vlm), ("robot", "robot", lambda r: r.robot),
+              ("outcome", "outcome", lambda r: r.outcome))
     out = []
     for field, label, get in fields:
         values = sorted({str(get(r)) for r in records})
@@ -198,12 +166,12 @@ def _filters(records: Sequence[dict[str, Any]]) -> str:
             + f'<span class="muted">showing <b id="shown">{len(records)}</b> of {len(records)} episodes</span></div>')
 
 
-def sweep_page_html(records: Sequence[dict[str, Any]], *, sweep_dir: Path, page_dir: Path | None = None,
+def sweep_page_html(records: Sequence[ResultsLine], *, sweep_dir: Path, page_dir: Path | None = None,
                     title: str | None = None, skipped_lines: int = 0) -> str:
     """The HTML of a sweep page.
 
     Args:
-        records: Episode records (results lines) with ``episode_dir`` relative to ``sweep_dir``.
+        records: Results lines (``episode_dir`` relative to ``sweep_dir``).
         sweep_dir: The sweep folder.
         page_dir: The folder the page will be written to (links are relative to it); ``sweep_dir``
             by default.
@@ -211,11 +179,10 @@ def sweep_page_html(records: Sequence[dict[str, Any]], *, sweep_dir: Path, page_
         skipped_lines: Unreadable results lines, reported on the page.
     """
     page_dir = page_dir or sweep_dir
-    records = sorted(records, key=lambda r: (str(r.get("scene")), method_of(r), str(r.get("vlm")),
-                                            str(r.get("robot")), r.get("seed") if isinstance(r.get("seed"), int) else 0))
-    by_method = summarise(records, lambda r: (method_of(r), str(r.get("vlm"))))
-    by_scene = summarise(records, lambda r: (str(r.get("scene")), method_of(r), str(r.get("vlm"))))
-    wins = sum(1 for r in records if r.get("success"))
+    records = sorted(records, key=lambda r: (r.scene, r.method, str(r.vlm), str(r.robot), r.seed or 0))
+    by_method = summarise(records, lambda r: (r.method, str(r.vlm)))
+    by_scene = summarise(records, lambda r: (r.scene, r.method, str(r.vlm)))
+    wins = sum(1 for r in records if r.success)
     note = (f'<p class="note">{skipped_lines} unreadable line(s) of results.jsonl were skipped '
             '(a sweep killed while writing)</p>' if skipped_lines else "")
     headers = ("scene", "robot", "method", "VLM", "seed", "outcome", "answer", "ended by", "steps", "TLP [m]",
@@ -244,13 +211,13 @@ def _stale(page: Path, record_file: Path) -> bool:
     return not page.is_file() or page.stat().st_mtime < record_file.stat().st_mtime
 
 
-def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[dict[str, Any]] | None = None,
+def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[ResultsLine] | None = None,
                      episode_pages: bool = True, out: str | Path | None = None) -> Path:
     """Write ``sweep_dir/sweep.html`` (and each episode's page, when missing or older than its record).
 
     Args:
         sweep_dir: A folder written by ``apvlm eval --out`` (``results.jsonl``, ``episodes/``).
-        records: Episode records to show instead of reading ``results.jsonl``; their
+        records: Results lines to show instead of reading ``results.jsonl``; their
             ``episode_dir`` is relative to ``sweep_dir``.
         episode_pages: Also write the page of every episode whose folder exists.
         out: Where to write the sweep page instead.
@@ -260,6 +227,7 @@ def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[dict[str, Any]]
 
     Raises:
         ViewerError: No ``records`` were given and there is no ``results.jsonl``.
+        RecordVersionError: A results line or episode record was written in another schema version.
     """
     sweep_dir = Path(sweep_dir)
     skipped = 0
@@ -269,13 +237,12 @@ def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[dict[str, Any]]
     path.parent.mkdir(parents=True, exist_ok=True)
     if episode_pages:
         for r in records:
-            rel = r.get("episode_dir")
-            folder = sweep_dir / rel if rel else None
-            if folder is None or not (folder / "episode.json").is_file():
+            folder = sweep_dir / r.episode_dir
+            if not (folder / "episode.json").is_file():
                 continue
             page = folder / EPISODE_PAGE
             if _stale(page, folder / "episode.json"):
                 back = Path(os.path.relpath(path, folder)).as_posix()
                 write_episode_page(folder, embed=False, sweep_link=back)
-    return write_text_atomic(path, sweep_page_html(records, sweep_dir=sweep_dir, page_dir=path.parent,
-                                                         skipped_lines=skipped))
+    write_atomic(path, sweep_page_html(records, sweep_dir=sweep_dir, page_dir=path.parent, skipped_lines=skipped))
+    return path

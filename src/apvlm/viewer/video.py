@@ -6,7 +6,8 @@ Two parts:
   ``imageio-ffmpeg`` ships) or, where no encoder is present, to a GIF. Any source of frames can
   feed it, e.g. a real camera during a run.
 - :func:`render_episode_video` makes the video of a simulated episode after the fact, from its
-  folder alone: the world is rebuilt from the record (scene, robot, seed give the same objects),
+  folder alone: the world is built again from the record (scene, robot, seed give the same
+  objects; :func:`apvlm.app.worlds.make_world` builds it),
   the camera pose is interpolated along the recorded path, and each frame is rendered. Recorded
   images (the view and the overlay the policy saw) are shown as stills at each decision point.
 
@@ -19,16 +20,16 @@ of video is one second of robot motion.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
 
 from apvlm.core.errors import ApvlmError
+from apvlm.records.episode import StepRecord, read_episode
+from apvlm.records.errors import RecordError, RecordVersionError
 
 __all__ = ["VideoError", "EpisodeVideo", "VideoResult", "render_episode_video", "encoder_available",
            "motion_frame_count", "caption", "VIDEO_NAME"]
@@ -157,14 +158,6 @@ def caption(rgb: np.ndarray, text: str) -> np.ndarray:
     return out
 
 
-def _pose(p: dict[str, Any] | None) -> np.ndarray | None:
-    from apvlm.core.geometry import make_transform, quat_to_matrix
-
-    if not p:
-        return None
-    return make_transform(quat_to_matrix(p["quat_wxyz"]), p["position"])
-
-
 def _read_rgb(path: Path) -> np.ndarray | None:
     bgr = cv2.imread(str(path), cv2.IMREAD_COLOR)
     return None if bgr is None else cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
@@ -202,11 +195,11 @@ def _slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
     return (q0 @ mink.SO3.exp(s * delta)).as_matrix()
 
 
-def _step_text(step: dict[str, Any]) -> str:
-    a = step.get("analysis") or {}
-    if a.get("answerable"):
-        return f"answerable: '{a.get('answer')}' ({float(a.get('confidence', 0)):.2f})"
-    return "not answerable" if a else "no verdict"
+def _step_text(step: StepRecord) -> str:
+    a = step.analysis
+    if a is None:
+        return "no verdict"
+    return f"answerable: '{a.answer}' ({a.confidence:.2f})" if a.answerable else "not answerable"
 
 
 def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str | Path | None = None,
@@ -229,48 +222,50 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
         force_gif: Write a GIF even when an MP4 encoder exists.
 
     Raises:
+        RecordVersionError: The record was written in another schema version.
         VideoError: The folder has no readable episode record, or imageio is missing.
     """
     import mujoco
 
+    from apvlm.app.worlds import make_world
     from apvlm.core.geometry import make_transform
     from apvlm.core.scene import load_scene
-    from apvlm.world.sim.world import SimWorld
 
     folder = Path(episode_dir)
     try:
-        record = json.loads((folder / "episode.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as exc:
-        raise VideoError(f"cannot read {folder / 'episode.json'}: {exc}") from None
-    steps = record.get("steps") or []
+        record = read_episode(folder)
+    except RecordVersionError:
+        raise
+    except RecordError as error:
+        raise VideoError(str(error)) from None
+    steps = record.steps
     if not steps:
         raise VideoError(f"{folder / 'episode.json'} has no steps")
-    poses = [_pose(s.get("camera")) for s in steps]
-    moved = [(k, s["motion"]) for k, s in enumerate(steps) if (s.get("motion") or {}).get("ok")]
-    paths = dict(zip([k for k, _ in moved],
-                     _segments(np.asarray(record.get("trajectory") or [], dtype=float).reshape(-1, 3),
-                               [float(m.get("length", 0.0)) for _, m in moved])))
-    label = f"{record.get('scene')} | {record.get('action_space')} | {record.get('vlm')}"
+    if record.robot is None:
+        raise VideoError(f"{folder / 'episode.json'} names no robot; a video needs the simulated arm it ran on")
+    poses = [s.camera.matrix() if s.camera is not None else None for s in steps]
+    moved = [(k, s.motion) for k, s in enumerate(steps) if s.motion is not None and s.motion.ok]
+    paths = dict(zip([k for k, _ in moved], _segments(record.trajectory_array(), [m.length for _, m in moved])))
+    label = f"{record.scene} | {record.action_space} | {record.vlm}"
     video = EpisodeVideo(out if out is not None else folder / VIDEO_NAME, fps=fps, force_gif=force_gif)
     rendered = 0
-    with SimWorld(load_scene(record["scene"]), record.get("robot", "panda"), seed=record.get("seed")) as world:
+    with make_world(load_scene(record.scene), record.robot, seed=record.seed) as world:
         size = (world.intrinsics.height, world.intrinsics.width)
         q = world.q
         try:
             for k, step in enumerate(steps):
-                view = _read_rgb(folder / step["view"]) if step.get("view") else None
+                view = _read_rgb(folder / step.view)
                 if view is None or view.shape[:2] != size:
                     view = world.render_view(poses[k]).rgb
                 text = f"step {k}: camera view - {_step_text(step)}"
                 video.hold(caption(view, f"{label} | {text}") if captions else view, end_s if k == len(steps) - 1 else view_s)
-                policy_asked = any(c.get("prompt_name") in ("policy", "one_call") for c in step.get("calls") or [])
-                overlay = _read_rgb(folder / step["overlay"]) if step.get("overlay") and policy_asked else None
+                overlay = _read_rgb(folder / step.overlay) if step.overlay and step.policy_asked else None
                 if overlay is not None and overlay.shape[:2] == size:
-                    chosen = (step.get("action") or {}).get("description") or "no action"
+                    chosen = step.action.description if step.action is not None else "no action"
                     video.hold(caption(overlay, f"step {k}: grid shown to the policy -> {chosen}") if captions
                                else overlay, overlay_s)
                 if k in paths and k + 1 < len(steps) and poses[k + 1] is not None:
-                    n = motion_frame_count(float(steps[k]["motion"].get("duration", 0.0)), fps)
+                    n = motion_frame_count(steps[k].motion.duration, fps)
                     fractions = (np.arange(n) + 1) / n
                     positions = paths[k](fractions)
                     for s, p in zip(fractions, positions):
@@ -279,7 +274,7 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
                         world.data.qpos[:] = q  # pose the arm, so its own parts show where they would
                         mujoco.mj_forward(world.model, world.data)
                         frame = world.render_view(T).rgb
-                        video.add(caption(frame, f"step {k} -> {k + 1}: moving to {steps[k]['action']['description']}")
+                        video.add(caption(frame, f"step {k} -> {k + 1}: moving to {steps[k].action.description}")
                                   if captions
                                   else frame)
                         rendered += 1

@@ -23,15 +23,31 @@ from apvlm.perception.markers import MarkerLayout, card_size, marker_image
 from apvlm.world.sim.placement import Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
 
-__all__ = ["BuiltModel", "build_model", "WRIST_CAMERA", "FREE_CAMERA", "WRIST_SITE"]
+__all__ = ["BuiltModel", "build_model", "TABLE", "TableTop", "WRIST_CAMERA", "FREE_CAMERA", "WRIST_SITE"]
 
 WRIST_CAMERA = "wrist_cam"
 WRIST_SITE = "wrist_cam_cv"
 FREE_CAMERA = "free_cam"
 OBJECT_PREFIX = "obj/"
 
-_TABLE_HALF = (0.75, 0.6, 0.02)  # table top half sizes [m]
-_TABLE_CENTRE = (0.0, 0.3)
+
+
+@dataclass(frozen=True)
+class TableTop:
+    """The simulated table top: a box whose top face is z = 0 of the base frame.
+
+    Attributes:
+        centre: (3,) box centre [m], base frame.
+        half_size: (3,) half sizes [m].
+        rgba: Colour.
+    """
+
+    centre: tuple[float, float, float]
+    half_size: tuple[float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+TABLE = TableTop(centre=(0.0, 0.3, -0.02), half_size=(0.75, 0.6, 0.02), rgba=(0.78, 0.70, 0.58, 1.0))
 _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
     "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
@@ -129,12 +145,12 @@ def _add_environment(spec: mujoco.MjSpec) -> None:
             specular=[0.1, 0.1, 0.1],
             castshadow=False,
         )
-    spec.add_material(name="table", rgba=[0.78, 0.70, 0.58, 1.0], specular=0.1)
+    spec.add_material(name="table", rgba=list(TABLE.rgba), specular=0.1)
     spec.worldbody.add_geom(
         name="table",
         type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=list(_TABLE_HALF),
-        pos=[_TABLE_CENTRE[0], _TABLE_CENTRE[1], -_TABLE_HALF[2]],
+        size=list(TABLE.half_size),
+        pos=list(TABLE.centre),
         material="table",
     )
     spec.add_material(name="floor", rgba=[0.35, 0.36, 0.38, 1.0])
