@@ -25,9 +25,9 @@ trials = 2
 
 def _by_key(folder):
     records = ResultsFile(folder / "results.jsonl").load()
-    keys = [r["key"] for r in records]
+    keys = [r.key for r in records]
     assert len(keys) == len(set(keys)), "an episode was recorded twice"
-    return {r["key"]: without_timing(r) for r in records}
+    return {r.key: without_timing(r) for r in records}
 
 
 @pytest.fixture(scope="module")

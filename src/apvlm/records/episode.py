@@ -47,6 +47,7 @@ __all__ = [
     "MotionRecord",
     "RunConfigRecord",
     "StepRecord",
+    "episode_record",
     "git_revision",
     "read_episode",
     "without_timing",
@@ -178,10 +179,6 @@ class Metrics(BaseModel):
     unpriced_calls: int
     cache_hits: int
     duration_s: float
-
-    def value(self, name: str) -> Any:
-        """A metric by name (a method's own, e.g. TGCSR's ``llm_calls``, included); None when absent."""
-        return self.model_dump().get(name)
 
 
 class ActionSpaceRecord(BaseModel):

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from apvlm.core.files import write_atomic
-from apvlm.records.episode import EpisodeRecord, EpisodeSummary, StepRecord
+from apvlm.records.episode import EpisodeRecord, StepRecord
 from apvlm.records.pose import Pose
 from apvlm.viewer.episode_folder import EpisodeFolder, PromptText, load_episode_folder
 from apvlm.viewer.page import esc, image_src, page_html, thumbnail_src
@@ -23,7 +23,7 @@ from apvlm.vlm import CallRecord
 from apvlm.viewer.path_plot import path_plot_svg, plot_data
 from apvlm.viewer.scene_layout import scene_layout
 
-__all__ = ["EPISODE_PAGE", "episode_page_html", "write_episode_page", "outcome_of"]
+__all__ = ["EPISODE_PAGE", "episode_page_html", "write_episode_page"]
 
 EPISODE_PAGE = "episode.html"
 
@@ -41,11 +41,6 @@ _METRICS = (
     ("cost_usd", "cost", "USD", "API cost from the price table (empty: model not in the table)"),
     ("duration_s", "motion time", "s", "time the arm spent moving, at the configured joint speed"),
 )
-
-
-def outcome_of(record: EpisodeSummary) -> str:
-    """``correct``, ``wrong`` (an answer that is not accepted) or ``no answer``."""
-    return record.outcome
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
