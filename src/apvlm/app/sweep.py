@@ -59,7 +59,7 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
 
 def _safe_run(job: Job, out: str, client_options: dict[str, Any] | None) -> dict[str, Any]:
     try:
-        return {"ok": True, "record": run_job(job, out, client_options).model_dump(mode="json")}
+        return {"ok": True, "record": run_job(job, out, client_options)}
     except Exception as error:  # noqa: BLE001 - one job's failure must not end the sweep
         return {"ok": False, "key": job.key, "job": job.as_dict(),
                 "error": f"{type(error).__name__}: {error}".splitlines()[0][:500],
@@ -260,7 +260,7 @@ def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, addr
     try:
         for item in stream:
             if item["ok"]:
-                line = ResultsLine.model_validate(item["record"])  # a plain value across the process boundary
+                line = item["record"]
                 results.append(line)
                 spent += line.metrics.cost_usd
                 finished += 1
