@@ -123,7 +123,7 @@ def _plots(record: EpisodeRecord) -> str:
 
 def _image(folder: Path, name: str | None, *, alt: str, embed: bool, page_dir: Path) -> str:
     if not name:
-        return f'<div class="missing">no image recorded</div>'
+        return '<div class="missing">no image recorded</div>'
     src = image_src(folder / name, embed=embed, relative_to=page_dir)
     if src is None:
         return f'<div class="missing">{esc(name)} is missing from the episode folder</div>'
