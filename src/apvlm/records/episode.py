@@ -29,7 +29,7 @@ from apvlm.core.files import write_atomic
 from apvlm.episode.loop import Episode, Step
 from apvlm.records.errors import RecordError
 from apvlm.records.grid import GridRecord
-from apvlm.records.pose import Pose
+from apvlm.records.pose import Pose, vec3
 from apvlm.records.scene import SceneRecord, scene_record
 from apvlm.records.version import SCHEMA_VERSION, validate_record
 from apvlm.vlm import CallLog, CallRecord
@@ -124,7 +124,7 @@ class StepRecord(BaseModel):
     model_config = _STRICT
 
     index: int
-    camera: Pose | None
+    camera: Pose
     view: str
     overlay: str | None = None
     overlay_source: str | None = None
@@ -323,9 +323,12 @@ def _step_record(step: Step, out: Path) -> StepRecord:
     view = _write_png(out / f"step_{step.index:02d}_view.png", step.observation.rgb)
     overlay = _write_png(out / f"step_{step.index:02d}_overlay.png", step.overlay) if step.overlay is not None else None
     a, action = step.analysis, step.action
+    if action is not None:  # kept exact, as the agent computed them
+        gx, gy, gz = (float(c) for c in action.grid_coords)
+        px, py, pz = (float(c) for c in action.position_base)
     return StepRecord(
         index=step.index,
-        camera=Pose.from_matrix(step.T_base_cam) if step.T_base_cam is not None else None,
+        camera=Pose.from_matrix(step.T_base_cam),
         view=view,
         overlay=overlay,
         overlay_source=step.overlay_source,
@@ -334,8 +337,8 @@ def _step_record(step: Step, out: Path) -> StepRecord:
         calls=tuple(step.calls),
         attempts=tuple(step.attempts),
         action=None if action is None else ActionRecord(
-            description=action.describe(), vertex=action.vertex, grid_coords=tuple(action.grid_coords),
-            position=tuple(action.position_base), rot_x_deg=action.rot_x_deg, rot_y_deg=action.rot_y_deg),
+            description=action.describe(), vertex=action.vertex, grid_coords=(gx, gy, gz),
+            position=(px, py, pz), rot_x_deg=action.rot_x_deg, rot_y_deg=action.rot_y_deg),
         motion=None if step.motion is None else MotionRecord(**step.motion),
         outcome=step.outcome,
     )
@@ -390,7 +393,7 @@ def episode_record(episode: Episode, *, steps: tuple[StepRecord, ...], meta: dic
         best_guess=episode.best_guess,
         termination=episode.termination,
         metrics=Metrics(**episode.metrics),
-        trajectory=tuple(tuple(round(float(c), 6) for c in p) for p in episode.trajectory),
+        trajectory=tuple(vec3(p) for p in episode.trajectory),
         steps=steps,
         space=space,
         grid=GridRecord.from_grid(episode.grid) if episode.grid is not None else None,

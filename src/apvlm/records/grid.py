@@ -11,7 +11,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from apvlm.records.pose import Pose
+from apvlm.records.pose import Pose, vec3
 
 __all__ = ["GridRecord"]
 
@@ -49,11 +49,13 @@ class GridRecord(BaseModel):
     def from_grid(cls, grid: Any) -> GridRecord:
         """The record of a :class:`apvlm.perception.grid.Grid`."""
         spec = grid.spec
-        return cls(kind=spec.kind, shape=tuple(int(n) for n in grid.shape), size_xy=tuple(spec.size_xy),
+        nx, ny, nz = (int(n) for n in grid.shape)
+        sx, sy = (float(s) for s in spec.size_xy)
+        return cls(kind=spec.kind, shape=(nx, ny, nz), size_xy=(sx, sy),
                    spacing_xy=float(spec.spacing_xy), heights=tuple(float(h) for h in spec.heights),
-                   offset=tuple(float(c) for c in spec.offset), anchor=Pose.from_matrix(grid.T_base_marker),
+                   offset=vec3(spec.offset), anchor=Pose.from_matrix(grid.T_base_marker),
                    labels=tuple(v.label for v in grid.vertices),
-                   positions=tuple(tuple(round(float(c), 6) for c in p) for p in grid.positions_base),
+                   positions=tuple(vec3(p) for p in grid.positions_base),
                    edges=tuple((int(a), int(b)) for a, b in grid.edges()))
 
     def positions_array(self) -> np.ndarray:

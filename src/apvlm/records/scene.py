@@ -13,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
-from apvlm.records.pose import Pose
+from apvlm.records.pose import Pose, vec3, vec4
 
 __all__ = ["PartRecord", "ObjectRecord", "MarkerRecord", "BoxRecord", "SceneRecord", "scene_record"]
 
@@ -104,19 +104,15 @@ class SceneRecord(BaseModel):
     table: BoxRecord | None = None
 
 
-def _r(values: Any) -> tuple[float, ...]:
-    return tuple(round(float(v), 6) for v in values)
-
-
 def _objects(placement: Any) -> tuple[ObjectRecord, ...]:
     from apvlm.core.geometry import make_transform
 
     out = []
     for placed in placement.objects:
-        rgba = tuple(placed.spec.rgba or placed.shape.rgba)
+        rgba = vec4(placed.spec.rgba or placed.shape.rgba)
         T_obj = placed.T_base_obj
         parts = tuple(
-            PartRecord(type=part.type, size=_r(part.size), rgba=tuple(part.rgba or rgba),
+            PartRecord(type=part.type, size=tuple(round(float(v), 6) for v in part.size), rgba=vec4(part.rgba or rgba),
                        pose=Pose.from_matrix(T_obj @ make_transform(np.asarray(part.R), part.pos)))
             for part in placed.shape.parts
         )
@@ -139,7 +135,7 @@ def scene_record(world: Any) -> SceneRecord:
     # Only a simulated world knows where the objects are (its ground truth); a real one records markers only.
     placement = getattr(world, "placement", None)
     objects = _objects(placement) if placement is not None else ()
-    table = BoxRecord(centre=_r(TABLE.centre), half_size=_r(TABLE.half_size), rgba=_r(TABLE.rgba)) \
+    table = BoxRecord(centre=vec3(TABLE.centre), half_size=vec3(TABLE.half_size), rgba=vec4(TABLE.rgba)) \
         if placement is not None else None
     return SceneRecord(markers=markers, marker_size=float(layout.size), card_size=round(float(card_size(layout)), 6),
                        reference_id=layout.reference_id, objects=objects, table=table)

@@ -77,7 +77,7 @@ def _stats(lines: Sequence[ResultsLine]) -> dict[str, tuple[float | None, float 
         "wall_time_s": [r.wall_time_s for r in lines],
         "steps_success": [r.n_steps for r in wins],
     }
-    return {name: mean_sd(values[name]) for name in STATISTICS}
+    return {name: mean_sd([v for v in values[name] if v is not None]) for name in STATISTICS}
 
 
 def summarise(lines: Sequence[ResultsLine], key: Callable[[ResultsLine], tuple[str, ...]]) -> list[GroupSummary]:

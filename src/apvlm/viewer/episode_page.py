@@ -57,9 +57,7 @@ def _xyz(p: Any) -> str:
     return "(" + ", ".join(f"{float(c):.3f}" for c in p) + ")" if p is not None else "?"
 
 
-def _tilt_deg(pose: Pose | None) -> float | None:
-    if pose is None:
-        return None
+def _tilt_deg(pose: Pose) -> float:
     forward = pose.forward()
     return float(np.rad2deg(np.arccos(np.clip(-forward[2], -1.0, 1.0))))
 
@@ -218,10 +216,10 @@ def _step(ep: EpisodeFolder, k: int, step: StepRecord, *, embed: bool, page_dir:
         _call(c, prompts[j] if j < len(prompts) else PromptText("", "no prompt"))
         for j, c in enumerate(step.calls)
     ]
-    tilt_text = f", tilted {tilt:.0f}° from straight down" if tilt is not None else ""
+    tilt_text = f", tilted {tilt:.0f}° from straight down"
     return (f'<article class="card step" id="step-{index}" data-step="{index}">'
             f'<h3>Step {index} · {esc(where)} · {_outcome_badge(step.outcome)}</h3>'
-            f'<div class="muted">camera at {esc(_xyz(pose.position if pose else None))} m{esc(tilt_text)}</div>'
+            f'<div class="muted">camera at {esc(_xyz(pose.position))} m{esc(tilt_text)}</div>'
             f'<div class="images">{"".join(figures)}</div>'
             f'{_analysis(step)}{_decision(step)}'
             f'<h4>VLM calls ({len(calls)}) — click to see the prompt and the reply</h4>{"".join(calls)}</article>')

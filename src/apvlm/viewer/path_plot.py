@@ -70,8 +70,6 @@ def plot_data(record: EpisodeRecord, layout: SceneLayout) -> PathPlotData:
     """Collect the plot's contents from an episode record."""
     marks = []
     for step in record.steps:
-        if step.camera is None:
-            continue
         answerable = step.analysis.answerable if step.analysis is not None else None
         title = (f"step {step.index}: camera at {np.round(step.camera.position, 3).tolist()} m; "
                  f"{step.outcome}; answerable={answerable}")

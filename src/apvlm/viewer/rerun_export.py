@@ -161,14 +161,13 @@ def write_rerun_recording(episode_dir: str | Path, *, out: str | Path | None = N
         if len(trajectory) > 1:
             rec.log("world/trajectory", rr.LineStrips3D([trajectory], radii=0.003, colors=[[31, 111, 209]]),
                     static=True)
-        seen = [s for s in record.steps if s.camera is not None]
-        if seen:
-            rec.log("world/visited", rr.Points3D([s.camera.position for s in seen],
-                                                 labels=[f"step {s.index}" for s in seen],
+        if record.steps:
+            rec.log("world/visited", rr.Points3D([s.camera.position for s in record.steps],
+                                                 labels=[f"step {s.index}" for s in record.steps],
                                                  radii=0.01, colors=[[31, 111, 209]]), static=True)
         if record.goal is not None:
             _log_camera(rr, rec, "world/goal", record.goal, camera, static=True, colour=[26, 150, 65])
-        for step in seen:
+        for step in record.steps:
             view = folder / step.view
             _log_camera(rr, rec, f"world/steps/step_{step.index:02d}", step.camera, camera, static=True, image=view)
             rec.set_time("step", sequence=step.index)

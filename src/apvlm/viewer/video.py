@@ -243,7 +243,7 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
         raise VideoError(f"{folder / 'episode.json'} has no steps")
     if record.robot is None:
         raise VideoError(f"{folder / 'episode.json'} names no robot; a video needs the simulated arm it ran on")
-    poses = [s.camera.matrix() if s.camera is not None else None for s in steps]
+    poses = [s.camera.matrix() for s in steps]
     moved = [(k, s.motion) for k, s in enumerate(steps) if s.motion is not None and s.motion.ok]
     paths = dict(zip([k for k, _ in moved], _segments(record.trajectory_array(), [m.length for _, m in moved])))
     label = f"{record.scene} | {record.action_space} | {record.vlm}"
@@ -264,8 +264,9 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
                     chosen = step.action.description if step.action is not None else "no action"
                     video.hold(caption(overlay, f"step {k}: grid shown to the policy -> {chosen}") if captions
                                else overlay, overlay_s)
-                if k in paths and k + 1 < len(steps) and poses[k + 1] is not None:
-                    n = motion_frame_count(steps[k].motion.duration, fps)
+                motion, action = step.motion, step.action
+                if k in paths and k + 1 < len(steps) and motion is not None and action is not None:
+                    n = motion_frame_count(motion.duration, fps)
                     fractions = (np.arange(n) + 1) / n
                     positions = paths[k](fractions)
                     for s, p in zip(fractions, positions):
@@ -274,7 +275,7 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
                         world.data.qpos[:] = q  # pose the arm, so its own parts show where they would
                         mujoco.mj_forward(world.model, world.data)
                         frame = world.render_view(T).rgb
-                        video.add(caption(frame, f"step {k} -> {k + 1}: moving to {steps[k].action.description}")
+                        video.add(caption(frame, f"step {k} -> {k + 1}: moving to {action.description}")
                                   if captions
                                   else frame)
                         rendered += 1
