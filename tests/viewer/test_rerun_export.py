@@ -53,3 +53,11 @@ def test_recording_without_the_scene(episode, tmp_path):
 def test_missing_record_is_an_export_error(tmp_path):
     with pytest.raises(RerunExportError, match="episode.json"):
         write_rerun_recording(tmp_path)
+
+
+def test_old_record_is_a_version_error(tmp_path):
+    from apvlm.records.errors import RecordVersionError
+
+    (tmp_path / "episode.json").write_text('{"scene": "mug_inclined", "steps": []}', encoding="utf-8")
+    with pytest.raises(RecordVersionError, match="version 1"):
+        write_rerun_recording(tmp_path)

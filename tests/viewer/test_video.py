@@ -85,3 +85,11 @@ def test_episode_video_writer_checks_frames(tmp_path):
 def test_missing_record_is_a_video_error(tmp_path):
     with pytest.raises(VideoError, match="episode.json"):
         render_episode_video(tmp_path)
+
+
+def test_old_record_is_a_version_error(tmp_path):
+    from apvlm.records.errors import RecordVersionError
+
+    (tmp_path / "episode.json").write_text('{"scene": "mug_inclined", "steps": []}', encoding="utf-8")
+    with pytest.raises(RecordVersionError, match="version 1"):
+        render_episode_video(tmp_path)
