@@ -195,6 +195,16 @@ def test_the_page_draws_the_grid_the_run_used(sweep, tmp_path):
     assert len(layout.objects) == 3 and len(layout.markers_base) == 9 and layout.table is not None
 
 
+def test_a_record_without_its_world_still_draws_the_path(sweep):
+    from apvlm.viewer.episode_page import episode_page_html
+
+    ep = load_episode_folder(_episode(sweep, 0))
+    ep.record = ep.record.model_copy(update={"layout": None})
+    html = episode_page_html(ep)
+    assert "the record has no layout" in html and "camera path" in html
+    assert html.count('class="plot"') == 2 and "table top (z = 0)" not in html
+
+
 def test_an_old_episode_folder_gives_the_version_error(tmp_path):
     """A record from before versioned records (no ``schema_version``) is refused with one line naming both versions."""
     old = {"apvlm_version": "0.1.0", "scene": "mug_inclined", "robot": "panda", "action_space": "3Dx", "vlm": "oracle",

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from apvlm.core.files import write_atomic
+from apvlm.records.episode import EPISODE_FILE
 from apvlm.records.results import ResultsFile, ResultsLine
 from apvlm.records.summary import GroupSummary, summarise
 from apvlm.viewer.episode_page import EPISODE_PAGE, write_episode_page
@@ -238,10 +239,10 @@ def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[ResultsLine] | 
     if episode_pages:
         for r in records:
             folder = sweep_dir / r.episode_dir
-            if not (folder / "episode.json").is_file():
+            if not (folder / EPISODE_FILE).is_file():
                 continue
             page = folder / EPISODE_PAGE
-            if _stale(page, folder / "episode.json"):
+            if _stale(page, folder / EPISODE_FILE):
                 back = Path(os.path.relpath(path, folder)).as_posix()
                 write_episode_page(folder, embed=False, sweep_link=back)
     write_atomic(path, sweep_page_html(records, sweep_dir=sweep_dir, page_dir=path.parent, skipped_lines=skipped))
