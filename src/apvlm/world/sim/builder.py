@@ -31,7 +31,6 @@ FREE_CAMERA = "free_cam"
 OBJECT_PREFIX = "obj/"
 
 
-
 @dataclass(frozen=True)
 class TableTop:
     """The simulated table top: a box whose top face is z = 0 of the base frame.
@@ -48,6 +47,7 @@ class TableTop:
 
 
 TABLE = TableTop(centre=(0.0, 0.3, -0.02), half_size=(0.75, 0.6, 0.02), rgba=(0.78, 0.70, 0.58, 1.0))
+
 _GEOM_TYPES = {
     "box": mujoco.mjtGeom.mjGEOM_BOX,
     "cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
