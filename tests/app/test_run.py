@@ -20,8 +20,8 @@ def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path,
     assert run.method is method("3DD") and run.scene.name == "tin_upright"
     assert run.episode.method == "3DD" and run.episode.config.action_space == "3DD"
     assert [s.index for s in seen] == [s.index for s in run.episode.steps]
-    record = json.loads(run.record.read_text())
-    assert run.record == tmp_path / "ep" / "episode.json"
+    record = json.loads(run.path.read_text())
+    assert run.path == tmp_path / "ep" / "episode.json"
     assert record["action_space"] == "3DD" and record["config"]["max_iterations"] == 3
     assert len(record["steps"]) == len(run.episode.steps)
 
@@ -29,7 +29,7 @@ def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path,
 def test_a_baseline_is_recorded_under_its_name(tmp_path):
     run = run_one(RunOptions(scene="mug_inclined", method="TGCSR", out=tmp_path / "ep"))
     assert run.episode.method == "TGCSR" and not run.method.has_mode
-    assert json.loads(run.record.read_text())["action_space"] == "TGCSR"
+    assert json.loads(run.path.read_text())["action_space"] == "TGCSR"
 
 
 def test_bad_names_fail_before_a_world_is_built(tmp_path):

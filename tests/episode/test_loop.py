@@ -1,6 +1,5 @@
 import json
 
-import numpy as np
 import pytest
 
 from apvlm.episode.loop import AgentConfig, run_episode
@@ -79,10 +78,10 @@ def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
         return without_timing(json.loads(path.read_text()))
 
     options = dict(scene="golfball_mug", robot="panda", seed=4, method="3DD")
-    first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options)).record
-    second = run_one(RunOptions(vlm="oracle", out=tmp_path / "b", **options)).record
+    first = run_one(RunOptions(vlm="oracle", out=tmp_path / "a", **options)).path
+    second = run_one(RunOptions(vlm="oracle", out=tmp_path / "b", **options)).path
     assert load(first) == load(second)
-    replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options)).record
+    replayed = run_one(RunOptions(vlm=f"replay:{tmp_path / 'a'}", out=tmp_path / "c", **options)).path
     a, c = load(first), load(replayed)
     # a replay differs only in naming its backend and in marking its calls replayed (no request sent)
     assert c.pop("vlm").startswith("replay:") and a.pop("vlm") == "oracle"

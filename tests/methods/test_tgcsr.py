@@ -100,7 +100,7 @@ def test_oracle_answers_when_a_fixed_view_shows_the_target(ball_world, tmp_path)
     asked = episode.steps[1]
     assert ball_world.target_identifiable(asked.T_base_cam)  # the oracle LLM chose a view that shows it
     assert episode.metrics["tlp"] == 0.0 and np.allclose(episode.trajectory, [ball_world.T_base_home[:3, 3]], atol=1e-3)
-    record = json.loads(write_episode(episode, tmp_path / "ep", meta={"scene": "ball_by_box"}).read_text())
+    record = json.loads(write_episode(episode, tmp_path / "ep", meta={"scene": "ball_by_box"}).model_dump_json())
     assert record["action_space"] == "TGCSR" and record["success"] is True
     assert [c["prompt_name"] for s in record["steps"] for c in s["calls"]] == [
         "tgcsr_describe", "tgcsr_question", "tgcsr_view_answer", "tgcsr_question", "tgcsr_final"]

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import pytest
 
 from apvlm.app.run import RunOptions, run_one
+from apvlm.records.episode import read_episode
 from apvlm.viewer.errors import RerunExportError
 from apvlm.viewer.rerun_export import write_rerun_recording
 
@@ -24,11 +24,11 @@ def episode(tmp_path_factory) -> Path:
 def test_recording_holds_the_expected_entities(episode, tmp_path):
     from rerun.chunk import RrdReader
 
-    record = json.loads((episode / "episode.json").read_text(encoding="utf-8"))
+    record = read_episode(episode)
     path = write_rerun_recording(episode, out=tmp_path / "ep.rrd")
     schema = RrdReader(path).store().schema()
     entities = set(schema.entity_paths())
-    n = len(record["steps"])
+    n = len(record.steps)
     expected = {"/world/trajectory", "/world/visited", "/world/goal", "/world/grid/vertices", "/world/grid/lines",
                 "/world/camera", "/world/camera/image", "/overlay", "/notes"}
     expected |= {f"/world/steps/step_{k:02d}" for k in range(n)} | {f"/world/steps/step_{k:02d}/image" for k in range(n)}
@@ -52,4 +52,12 @@ def test_recording_without_the_scene(episode, tmp_path):
 
 def test_missing_record_is_an_export_error(tmp_path):
     with pytest.raises(RerunExportError, match="episode.json"):
+        write_rerun_recording(tmp_path)
+
+
+def test_old_record_is_a_version_error(tmp_path):
+    from apvlm.records.errors import RecordVersionError
+
+    (tmp_path / "episode.json").write_text('{"scene": "mug_inclined", "steps": []}', encoding="utf-8")
+    with pytest.raises(RecordVersionError, match="version 1"):
         write_rerun_recording(tmp_path)

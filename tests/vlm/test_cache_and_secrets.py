@@ -109,7 +109,7 @@ def test_key_never_written_anywhere(openai_server, anthropic_server, fake_clock,
 
 @pytest.mark.parametrize("text", [
     f"Authorization: Bearer {FAKE_KEY}",
-    f"https://x/v1?key=AIzaSyA-1234567890abcdefghij&alt=json",
+    "https://x/v1?key=AIzaSyA-1234567890abcdefghij&alt=json",
     "{'x-api-key': 'sk-ant-api03-abcdefghijklmnop'}",
     "api_key=hunter2hunter2",
 ])

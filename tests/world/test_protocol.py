@@ -9,7 +9,6 @@ import pytest
 import apvlm
 from apvlm.core.errors import ConfigError
 from apvlm.world import GroundTruth, PlanCheck, World
-from apvlm.world.sim.world import SimWorld
 
 SRC = Path(apvlm.__file__).parent
 

@@ -20,7 +20,8 @@ from apvlm.core.errors import ConfigError
 from apvlm.core.scene import Scene, load_scene
 from apvlm.episode.loop import AgentConfig, Episode, Step
 from apvlm.methods.registry import REGISTRY, Method
-from apvlm.records.episode import _pose, write_episode
+from apvlm.records.episode import EPISODE_FILE, EpisodeRecord, write_episode
+from apvlm.records.pose import Pose
 from apvlm.vlm import VLMClient, make_client
 from apvlm.vlm.usage import PriceTable
 from apvlm.world import World
@@ -62,7 +63,8 @@ class EpisodeRun:
     """What :func:`run_one` did: the episode, where it is recorded, and what it ran."""
 
     episode: Episode
-    record: Path
+    path: Path
+    record: EpisodeRecord
     method: Method
     scene: Scene
 
@@ -145,15 +147,15 @@ def run_one(options: RunOptions, *, on_start: Callable[[Scene], None] | None = N
             "robot": options.robot,
             "vlm": options.vlm,
             "seed": options.seed,
-            "home": _pose(world.T_base_home),
-            "goal": _pose(world.T_base_goal),
+            "home": Pose.from_matrix(world.T_base_home),
+            "goal": Pose.from_matrix(world.T_base_goal) if world.T_base_goal is not None else None,
             "answers": list(scene.answers),
             "llm": options.llm,
             "wall_time_s": round(wall, 3),
         }
-        path = write_episode(episode, options.out, meta=meta)
+        record = write_episode(episode, options.out, meta=meta, world=world)
         close = getattr(client.transport, "close", None)
         if close is not None:
             close()
-    return EpisodeRun(episode=episode, record=path, method=method, scene=scene)
+    return EpisodeRun(episode=episode, path=Path(options.out) / EPISODE_FILE, record=record, method=method, scene=scene)
 

@@ -65,8 +65,8 @@ def _run_episode(options: RunOptions) -> Path:
 
     run = run_one(options, on_start=lambda scene: print(header(scene, options)), on_step=step_printer(sys.stdout))
     print(summary(run, spec=options.vlm))
-    print(f"record: {run.record}")
-    return run.record
+    print(f"record: {run.path}")
+    return run.path
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -38,7 +38,7 @@ from apvlm.episode.metrics import episode_metrics
 from apvlm.gym.spaces import ActionMapping
 from apvlm.methods.registry import REGISTRY
 from apvlm.perception.observer import EnhancedObserver
-from apvlm.records.episode import write_episode
+from apvlm.records.episode import EPISODE_FILE, write_episode
 from apvlm.vlm.replies import AnalyzerReply
 
 __all__ = ["ActivePerceptionEnv"]
@@ -221,5 +221,6 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         self._episodes += 1
         meta = {"scene": self._scene.name, "robot": self._robot, "vlm": "gymnasium-policy", "seed": self._trial,
                 "answers": list(self._scene.answers), "llm": None}
-        return str(write_episode(self._episode(), folder, meta=meta))
+        write_episode(self._episode(), folder, meta=meta, world=self._world)
+        return str(folder / EPISODE_FILE)
 
