@@ -127,7 +127,7 @@ def scene_record(world: Any) -> SceneRecord:
     Args:
         world: The world the episode ran in (its ``markers``; a simulated world's ``placement``).
     """
-    from apvlm.perception.markers import card_size
+    from apvlm.perception.marker_layout import card_size
     from apvlm.world.sim.builder import TABLE
 
     layout = world.markers
