@@ -16,8 +16,8 @@ import time
 
 import numpy as np
 
-from apvlm.methods.nbv import NBVConfig, NextBestView
 from apvlm.core.scene import load_scene
+from apvlm.methods.nbv import NBVConfig, NextBestView
 from apvlm.world.sim.world import SimWorld
 
 SCENES = ("tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined")
@@ -60,8 +60,17 @@ def main() -> str:
     parser.add_argument("--scenes", nargs="*", default=list(SCENES))
     args = parser.parse_args()
     results = [measure(s, space=args.space, repeats=args.repeats) for s in args.scenes]
-    return json.dumps({"benchmark": "nbv_scoring", "space": args.space, "cpus": os.cpu_count(),
-                       "machine": platform.machine(), "budget_ms": 200, "scenes": results}, indent=2)
+    return json.dumps(
+        {
+            "benchmark": "nbv_scoring",
+            "space": args.space,
+            "cpus": os.cpu_count(),
+            "machine": platform.machine(),
+            "budget_ms": 200,
+            "scenes": results,
+        },
+        indent=2,
+    )
 
 
 if __name__ == "__main__":

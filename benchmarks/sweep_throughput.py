@@ -20,16 +20,26 @@ def timed(jobs, workers: int) -> dict:
         start = time.perf_counter()
         outcome = run_sweep(jobs, folder, workers=workers, progress=False)
         wall = time.perf_counter() - start
-    return {"episodes": outcome.finished, "failed": outcome.failed, "workers": workers,
-            "wall_s": round(wall, 1), "episodes_per_min": round(60 * outcome.finished / wall, 1)}
+    return {
+        "episodes": outcome.finished,
+        "failed": outcome.failed,
+        "workers": workers,
+        "wall_s": round(wall, 1),
+        "episodes_per_min": round(60 * outcome.finished / wall, 1),
+    }
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--table1", action="store_true", help="also time the full table1 protocol (2 workers)")
     args = parser.parse_args()
-    small = sweep_jobs(scenes=["tin_upright", "mug_inclined"], robots=["ur5e"], methods=["3DD", "3Dx", "3Dxy"],
-                       vlms=["oracle"], trials=2)
+    small = sweep_jobs(
+        scenes=["tin_upright", "mug_inclined"],
+        robots=["ur5e"],
+        methods=["3DD", "3Dx", "3Dxy"],
+        vlms=["oracle"],
+        trials=2,
+    )
     report = {"small_sweep": [timed(small, 1), timed(small, 2)]}
     if args.table1:
         report["table1_oracle"] = timed(protocol_jobs("table1", vlm="oracle"), 2)

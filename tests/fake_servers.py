@@ -75,13 +75,13 @@ class FakeServer:
                 except (BrokenPipeError, ConnectionResetError):
                     pass  # the client timed out and left
 
-            def do_GET(self) -> None:  # noqa: N802
+            def do_GET(self) -> None:
                 seen = Seen("GET", self.path, {k.lower(): v for k, v in self.headers.items()}, None)
                 with server._lock:
                     server.requests.append(seen)
                 self._send(server.models_reply(self.path, {k.lower(): v for k, v in self.headers.items()}))
 
-            def do_POST(self) -> None:  # noqa: N802
+            def do_POST(self) -> None:
                 seen = Seen("POST", self.path, {k.lower(): v for k, v in self.headers.items()}, self._body())
                 with server._lock:
                     server.requests.append(seen)
@@ -91,9 +91,7 @@ class FakeServer:
 
         self.httpd = ThreadingHTTPServer(("127.0.0.1", 0), Handler)
         self.httpd.daemon_threads = True
-        self.thread = threading.Thread(
-            target=self.httpd.serve_forever, kwargs={"poll_interval": 0.01}, daemon=True
-        )
+        self.thread = threading.Thread(target=self.httpd.serve_forever, kwargs={"poll_interval": 0.01}, daemon=True)
         self.thread.start()
 
     @property
@@ -118,11 +116,29 @@ class FakeOpenAI(FakeServer):
 
     def models_reply(self, path: str, headers: dict[str, str]) -> Reply:
         if headers.get("authorization") != f"Bearer {self.key}":
-            return Reply(401, {"error": {"message": "Incorrect API key provided", "type": "invalid_request_error", "code": "invalid_api_key"}})
+            return Reply(
+                401,
+                {
+                    "error": {
+                        "message": "Incorrect API key provided",
+                        "type": "invalid_request_error",
+                        "code": "invalid_api_key",
+                    }
+                },
+            )
         model = path.rsplit("/", 1)[-1]
         if model in self.models:
             return Reply(200, {"id": model, "object": "model", "created": 0, "owned_by": "test"})
-        return Reply(404, {"error": {"message": f"The model `{model}` does not exist", "type": "invalid_request_error", "code": "model_not_found"}})
+        return Reply(
+            404,
+            {
+                "error": {
+                    "message": f"The model `{model}` does not exist",
+                    "type": "invalid_request_error",
+                    "code": "model_not_found",
+                }
+            },
+        )
 
     @property
     def base_url(self) -> str:
@@ -138,7 +154,9 @@ class FakeAnthropic(FakeServer):
             return Reply(401, anthropic_error("authentication_error", "invalid x-api-key"))
         model = path.rsplit("/", 1)[-1]
         if model in self.models:
-            return Reply(200, {"type": "model", "id": model, "display_name": model, "created_at": "2025-01-01T00:00:00Z"})
+            return Reply(
+                200, {"type": "model", "id": model, "display_name": model, "created_at": "2025-01-01T00:00:00Z"}
+            )
         return Reply(404, anthropic_error("not_found_error", f"model: {model}"))
 
     @property
@@ -146,41 +164,65 @@ class FakeAnthropic(FakeServer):
         return self.root
 
 
-def chat_reply(content: str | None, *, refusal: str | None = None, finish: str = "stop",
-               tokens: tuple[int, int] = (100, 20)) -> Reply:
+def chat_reply(
+    content: str | None, *, refusal: str | None = None, finish: str = "stop", tokens: tuple[int, int] = (100, 20)
+) -> Reply:
     """A chat-completions 200 response."""
-    return Reply(200, {
-        "id": "chatcmpl-1", "object": "chat.completion", "created": 0, "model": "m",
-        "choices": [{"index": 0, "finish_reason": finish,
-                     "message": {"role": "assistant", "content": content, "refusal": refusal}}],
-        "usage": {"prompt_tokens": tokens[0], "completion_tokens": tokens[1],
-                  "total_tokens": sum(tokens)},
-    })
+    return Reply(
+        200,
+        {
+            "id": "chatcmpl-1",
+            "object": "chat.completion",
+            "created": 0,
+            "model": "m",
+            "choices": [
+                {
+                    "index": 0,
+                    "finish_reason": finish,
+                    "message": {"role": "assistant", "content": content, "refusal": refusal},
+                }
+            ],
+            "usage": {"prompt_tokens": tokens[0], "completion_tokens": tokens[1], "total_tokens": sum(tokens)},
+        },
+    )
 
 
-def openai_error(status: int, message: str, *, code: str | None = None,
-                 headers: dict[str, str] | None = None, delay_s: float = 0.0) -> Reply:
-    return Reply(status, {"error": {"message": message, "type": "error", "code": code}},
-                 headers or {}, delay_s)
+def openai_error(
+    status: int, message: str, *, code: str | None = None, headers: dict[str, str] | None = None, delay_s: float = 0.0
+) -> Reply:
+    return Reply(status, {"error": {"message": message, "type": "error", "code": code}}, headers or {}, delay_s)
 
 
 def anthropic_error(kind: str, message: str) -> dict[str, Any]:
     return {"type": "error", "error": {"type": kind, "message": message}}
 
 
-def messages_reply(tool_input: dict | None = None, *, text: str | None = None,
-                   stop_reason: str = "tool_use", tokens: tuple[int, int] = (100, 20)) -> Reply:
+def messages_reply(
+    tool_input: dict | None = None,
+    *,
+    text: str | None = None,
+    stop_reason: str = "tool_use",
+    tokens: tuple[int, int] = (100, 20),
+) -> Reply:
     """An Anthropic messages 200 response."""
     content: list[dict[str, Any]] = []
     if text is not None:
         content.append({"type": "text", "text": text})
     if tool_input is not None:
         content.append({"type": "tool_use", "id": "toolu_1", "name": "reply", "input": tool_input})
-    return Reply(200, {
-        "id": "msg_1", "type": "message", "role": "assistant", "model": "m", "content": content,
-        "stop_reason": stop_reason, "stop_sequence": None,
-        "usage": {"input_tokens": tokens[0], "output_tokens": tokens[1]},
-    })
+    return Reply(
+        200,
+        {
+            "id": "msg_1",
+            "type": "message",
+            "role": "assistant",
+            "model": "m",
+            "content": content,
+            "stop_reason": stop_reason,
+            "stop_sequence": None,
+            "usage": {"input_tokens": tokens[0], "output_tokens": tokens[1]},
+        },
+    )
 
 
 class FakeClock:
@@ -198,5 +240,9 @@ class FakeClock:
         return self.now
 
 
-GOOD_ANALYZER = {"reasoning": "A white ball is visible inside the mug.", "answerable": True,
-                 "answer": "golf ball", "confidence": 0.9}
+GOOD_ANALYZER = {
+    "reasoning": "A white ball is visible inside the mug.",
+    "answerable": True,
+    "answer": "golf ball",
+    "confidence": 0.9,
+}

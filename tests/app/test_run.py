@@ -12,9 +12,18 @@ from apvlm.methods.registry import method
 
 def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path, capsys):
     seen = []
-    run = run_one(RunOptions(scene="tin_upright", method="3DD", vlm="oracle", seed=1, out=tmp_path / "ep",
-                             agent=AgentConfig(max_iterations=3)),
-                  on_start=lambda scene: seen.append(scene.name), on_step=seen.append)
+    run = run_one(
+        RunOptions(
+            scene="tin_upright",
+            method="3DD",
+            vlm="oracle",
+            seed=1,
+            out=tmp_path / "ep",
+            agent=AgentConfig(max_iterations=3),
+        ),
+        on_start=lambda scene: seen.append(scene.name),
+        on_step=seen.append,
+    )
     assert capsys.readouterr() == ("", "")
     assert seen.pop(0) == "tin_upright"
     assert run.method is method("3DD") and run.scene.name == "tin_upright"

@@ -7,12 +7,12 @@ import time
 
 import pytest
 
-from apvlm.core.errors import ConfigError
 from apvlm.app.jobs import Job, load_sweep_file, protocol_jobs
 from apvlm.app.report import write_report
-from apvlm.records.results import ResultsFile
 from apvlm.app.sweep import run_sweep
+from apvlm.core.errors import ConfigError
 from apvlm.records.episode import without_timing
+from apvlm.records.results import ResultsFile
 
 SWEEP = """
 scenes = ["tin_upright", "mug_inclined"]
@@ -70,8 +70,17 @@ def test_killed_sweep_resumes_to_the_same_records(reference, tmp_path):
     ref_folder, spec = reference
     (tmp_path / "sweep.toml").write_text(SWEEP)
     out = tmp_path / "out"
-    command = [sys.executable, "-m", "apvlm", "eval", "--sweep", str(tmp_path / "sweep.toml"), "--out", str(out),
-               "--no-progress"]
+    command = [
+        sys.executable,
+        "-m",
+        "apvlm",
+        "eval",
+        "--sweep",
+        str(tmp_path / "sweep.toml"),
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     results = out / "results.jsonl"
     deadline = time.monotonic() + 120

@@ -23,8 +23,9 @@ def test_a_baseline_summary_names_no_mode(tmp_path, capsys):
 
 
 def test_llm_for_a_method_without_one_is_a_one_line_error(tmp_path, capsys):
-    code = main(["run", "--scene", "tin_upright", "--action-space", "3Dx", "--llm", "openai:gpt-4o",
-                 "--out", str(tmp_path)])
+    code = main(
+        ["run", "--scene", "tin_upright", "--action-space", "3Dx", "--llm", "openai:gpt-4o", "--out", str(tmp_path)]
+    )
     printed = capsys.readouterr()
     assert code == 2 and printed.out == ""
     assert printed.err == "apvlm: error: --llm is the language model of TGCSR only; 3Dx takes none\n"

@@ -60,22 +60,37 @@ def test_overlay_command_on_a_rendered_photo(tmp_path, world, capsys) -> None:
     assert np.abs(written[..., ::-1].astype(int) - expected.astype(int)).max() <= 1
     out2 = tmp_path / "plain.png"
     args = _parse(
-        ["overlay", str(image), "--intrinsics", str(yaml), "--markers", str(layout), "--grid", "2D", "--no-labels",
-         "--out", str(out2)]
+        [
+            "overlay",
+            str(image),
+            "--intrinsics",
+            str(yaml),
+            "--markers",
+            str(layout),
+            "--grid",
+            "2D",
+            "--no-labels",
+            "--out",
+            str(out2),
+        ]
     )
     assert overlay_command(args) == 0 and out2.is_file()
 
 
 def test_overlay_command_errors(tmp_path, world) -> None:
-    obs, image, yaml, layout = _write_inputs(tmp_path, world)
+    _obs, image, yaml, layout = _write_inputs(tmp_path, world)
     blank = tmp_path / "blank.png"
     cv2.imwrite(str(blank), np.full((480, 640, 3), 200, np.uint8))
-    args = _parse(["overlay", str(blank), "--intrinsics", str(yaml), "--markers", str(layout), "--out", str(tmp_path / "o.png")])
+    args = _parse(
+        ["overlay", str(blank), "--intrinsics", str(yaml), "--markers", str(layout), "--out", str(tmp_path / "o.png")]
+    )
     with pytest.raises(NoMarkerError, match="no marker"):
         overlay_command(args)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps({"fx": 600, "fy": 600, "cx": 320}))
-    args = _parse(["overlay", str(image), "--intrinsics", str(bad), "--markers", str(layout), "--out", str(tmp_path / "o.png")])
+    args = _parse(
+        ["overlay", str(image), "--intrinsics", str(bad), "--markers", str(layout), "--out", str(tmp_path / "o.png")]
+    )
     with pytest.raises(IntrinsicsError, match=r"bad\.json: field 'camera_matrix'"):
         overlay_command(args)
 
@@ -83,8 +98,17 @@ def test_overlay_command_errors(tmp_path, world) -> None:
 def test_load_intrinsics_forms(tmp_path) -> None:
     K = [[600.0, 0.0, 320.0], [0.0, 610.0, 240.0], [0.0, 0.0, 1.0]]
     forms = {
-        "a.json": {"camera_matrix": K, "distortion_coefficients": [0.1, 0, 0, 0, 0], "image_width": 640, "image_height": 480},
-        "b.json": {"camera_matrix": {"rows": 3, "cols": 3, "data": sum(K, [])}, "image_width": 640, "image_height": 480},
+        "a.json": {
+            "camera_matrix": K,
+            "distortion_coefficients": [0.1, 0, 0, 0, 0],
+            "image_width": 640,
+            "image_height": 480,
+        },
+        "b.json": {
+            "camera_matrix": {"rows": 3, "cols": 3, "data": [v for row in K for v in row]},
+            "image_width": 640,
+            "image_height": 480,
+        },
         "c.json": {"fx": 600, "fy": 610, "cx": 320, "cy": 240, "width": 640, "height": 480},
     }
     for name, doc in forms.items():

@@ -37,11 +37,11 @@ def test_packaged_scenes_are_the_papers():
     [
         (('kind = "mug"', 'kind = "teapot"'), "objects[0].kind"),
         (('inside = "mug"', 'inside = "jug"'), "objects[1].inside"),
-        (('pos = [0.0, 0.5, 0.0]', 'pos = [0.0, 0.5]'), "objects[0].pos"),
+        (("pos = [0.0, 0.5, 0.0]", "pos = [0.0, 0.5]"), "objects[0].pos"),
         (('kind = "ball"', 'kind = "ball"\nsize = { edge = 0.1 }'), "size: unknown key"),
         (('kind = "ball"', 'kind = "ball"\nsize = { radius = -0.1 }'), "must be positive"),
-        (('target = true', 'target = false'), "exactly one object must have target"),
-        (('answers = ["ball"]', 'answers = []'), "answers"),
+        (("target = true", "target = false"), "exactly one object must have target"),
+        (('answers = ["ball"]', "answers = []"), "answers"),
         (('name = "t"', 'name = "t"\ncolour = 3'), "colour"),
         (('query = "What is inside the mug?"', 'query = "What'), "invalid TOML"),
     ],
@@ -115,8 +115,11 @@ def test_jitter_is_seeded():
     rel = lambda p: np.linalg.inv(p.by_name("mug").T_base_obj) @ p.by_name("ball").T_base_obj  # noqa: E731
     assert np.allclose(rel(a), rel(nominal), atol=1e-9)
     # and the goal view with them
-    assert np.allclose(np.linalg.inv(a.by_name("mug").T_base_obj) @ a.T_base_goal,
-                       np.linalg.inv(nominal.by_name("mug").T_base_obj) @ nominal.T_base_goal, atol=1e-9)
+    assert np.allclose(
+        np.linalg.inv(a.by_name("mug").T_base_obj) @ a.T_base_goal,
+        np.linalg.inv(nominal.by_name("mug").T_base_obj) @ nominal.T_base_goal,
+        atol=1e-9,
+    )
 
 
 def test_answers_match_after_normalisation():

@@ -1,9 +1,16 @@
 import numpy as np
 import pytest
 
-from apvlm.episode.actions import ACTION_SPACES, ActionError, action_from_reply, action_space, candidate_actions, make_grid
 from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import look_down_rotation, rotation_angle
+from apvlm.episode.actions import (
+    ACTION_SPACES,
+    ActionError,
+    action_from_reply,
+    action_space,
+    candidate_actions,
+    make_grid,
+)
 from apvlm.episode.knowledge import Knowledge, Visit
 from apvlm.perception.grid import grid_spec
 from apvlm.perception.marker_layout import default_layout
@@ -22,7 +29,9 @@ def test_the_eight_spaces_of_the_paper():
 
 def test_each_space_draws_the_papers_2d_or_3d_grid():
     # The action space chooses the grid; the grid module knows only 2D and 3D geometry.
-    assert make_grid(action_space("2DNA"), ANCHOR).spec == make_grid(action_space("2DA"), ANCHOR).spec == grid_spec("2D")
+    assert (
+        make_grid(action_space("2DNA"), ANCHOR).spec == make_grid(action_space("2DA"), ANCHOR).spec == grid_spec("2D")
+    )
     for name in ("3DD", "3DC", "3Dx", "3DxN", "3Dxy"):
         assert make_grid(action_space(name), ANCHOR).spec == grid_spec("3D")
 

@@ -2,11 +2,11 @@ import json
 
 import pytest
 
-from apvlm.episode.loop import AgentConfig, run_episode
-from apvlm.records.episode import without_timing
 from apvlm.app.run import RunOptions, episode_client, run_one
-from apvlm.methods.registry import method
 from apvlm.core.scene import load_scene
+from apvlm.episode.loop import AgentConfig, run_episode
+from apvlm.methods.registry import method
+from apvlm.records.episode import without_timing
 from apvlm.world.sim.world import SimWorld
 
 PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined"]
@@ -110,7 +110,8 @@ class _Only:
     def __init__(self, world, protocol):
         self._world = world
         self._allowed = set(getattr(protocol, "__annotations__", {})) | {
-            n for n in vars(protocol) if not n.startswith("_")}
+            n for n in vars(protocol) if not n.startswith("_")
+        }
         self.used: set[str] = set()
 
     def __getattr__(self, name):
@@ -130,8 +131,9 @@ def test_agent_and_oracle_use_only_the_protocols_and_the_agent_never_the_truth(s
         world, truth = _Only(sim, World), _Only(sim, GroundTruth)
         cfg = AgentConfig(action_space=space)
         s = action_space(space)
-        client = GroundTruthTransport("oracle", world, truth, space=s,
-                                      grid=make_grid(s, world.markers.reference.T_base_marker)).client()
+        client = GroundTruthTransport(
+            "oracle", world, truth, space=s, grid=make_grid(s, world.markers.reference.T_base_marker)
+        ).client()
         scoring = _Only(sim, GroundTruth)
         episode = run_episode(world, client, cfg, query=sim.scene.query, truth=scoring)
         assert episode.success and episode.termination == "answered"

@@ -3,17 +3,18 @@
 import json
 
 import pytest
-from fake_servers import FAKE_KEY, FakeOpenAI, Reply, chat_reply
 
-from apvlm.episode.loop import AgentConfig, run_episode
 from apvlm.core.scene import load_scene
+from apvlm.episode.loop import AgentConfig, run_episode
 from apvlm.vlm import Outcome, make_client
 from apvlm.world.sim.world import SimWorld
+from fake_servers import FAKE_KEY, FakeOpenAI, Reply, chat_reply
 
 
 def _analyzer(answerable, answer="", confidence=0.0):
-    return chat_reply(json.dumps({"reasoning": "looked", "answerable": answerable, "answer": answer,
-                                  "confidence": confidence}))
+    return chat_reply(
+        json.dumps({"reasoning": "looked", "answerable": answerable, "answer": answer, "confidence": confidence})
+    )
 
 
 def _policy(vertex):
@@ -34,8 +35,13 @@ def world():
 
 
 def _client(server, **kwargs):
-    return make_client("openai-compatible:local-model", base_url=server.base_url, env={"OPENAI_API_KEY": FAKE_KEY},
-                       sleep=lambda s: None, **kwargs)
+    return make_client(
+        "openai-compatible:local-model",
+        base_url=server.base_url,
+        env={"OPENAI_API_KEY": FAKE_KEY},
+        sleep=lambda s: None,
+        **kwargs,
+    )
 
 
 def test_invalid_unreachable_then_valid_replies(server, world):
@@ -49,7 +55,7 @@ def test_invalid_unreachable_then_valid_replies(server, world):
     ]
     episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query, truth=world)
     assert episode.success and episode.termination == "answered" and episode.answer == "a small green cube"
-    first, second = episode.steps
+    first, _second = episode.steps
     policy_calls = [c for c in first.calls if c.prompt_name == "policy"]
     assert [c.outcome for c in policy_calls] == [Outcome.OK, Outcome.OK]
     assert policy_calls[0].reasked and policy_calls[0].attempts == 2
@@ -65,10 +71,19 @@ def test_invalid_unreachable_then_valid_replies(server, world):
 
 def test_garbage_and_server_errors_end_cleanly(server, world):
     world.go_home()
-    server.script = [_analyzer(False), chat_reply("I think you should go left."), chat_reply("{'vertex': 3"),
-                     Reply(500, {"error": {"message": "boom"}})]
-    episode = run_episode(world, _client(server, max_retries=1), AgentConfig(action_space="3DD", max_iterations=3),
-                          query=world.scene.query, truth=world)
+    server.script = [
+        _analyzer(False),
+        chat_reply("I think you should go left."),
+        chat_reply("{'vertex': 3"),
+        Reply(500, {"error": {"message": "boom"}}),
+    ]
+    episode = run_episode(
+        world,
+        _client(server, max_retries=1),
+        AgentConfig(action_space="3DD", max_iterations=3),
+        query=world.scene.query,
+        truth=world,
+    )
     assert not episode.success and episode.termination == "max_iterations"
     outcomes = [c.outcome for s in episode.steps for c in s.calls]
     assert outcomes[:2] == [Outcome.OK, Outcome.INVALID_REPLY]
@@ -80,10 +95,14 @@ def test_garbage_and_server_errors_end_cleanly(server, world):
 
 def test_an_answer_below_the_threshold_is_no_success(server, world):
     world.go_home()
-    server.script = [_analyzer(True, "a small green cube", 0.5), _policy("(2; 2; 3)"),
-                     _analyzer(True, "a small green cube", 0.6)]
-    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD", max_iterations=2),
-                          query=world.scene.query, truth=world)
+    server.script = [
+        _analyzer(True, "a small green cube", 0.5),
+        _policy("(2; 2; 3)"),
+        _analyzer(True, "a small green cube", 0.6),
+    ]
+    episode = run_episode(
+        world, _client(server), AgentConfig(action_space="3DD", max_iterations=2), query=world.scene.query, truth=world
+    )
     assert episode.termination == "max_iterations"
     assert not episode.success and episode.answer == "" and episode.confidence == 0.0
     assert episode.best_guess == "a small green cube"
@@ -96,12 +115,19 @@ def _prompt_text(post):
 
 def test_a_revisit_is_questioned_once_then_the_choice_stands(server, world):
     world.go_home()
-    server.script = [_analyzer(False), _policy("(2; 2; 3)"), _analyzer(False), _policy("(2; 2; 3)"),
-                     _policy("(2; 2; 3)"), _analyzer(True, "a small green cube", 0.9)]
-    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query,
-                          truth=world)
+    server.script = [
+        _analyzer(False),
+        _policy("(2; 2; 3)"),
+        _analyzer(False),
+        _policy("(2; 2; 3)"),
+        _policy("(2; 2; 3)"),
+        _analyzer(True, "a small green cube", 0.9),
+    ]
+    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query, truth=world)
     assert episode.success and len(server.posts) == 6
     assert episode.steps[1].attempts == ["(2; 2; 3): revisit of step 1, asked again", "(2; 2; 3): moved"]
-    feedback = ("You were already at (2; 2; 3) at step 1 and could not answer from there. Choose somewhere else, "
-                "or the same again if you are sure.")
+    feedback = (
+        "You were already at (2; 2; 3) at step 1 and could not answer from there. Choose somewhere else, "
+        "or the same again if you are sure."
+    )
     assert feedback not in _prompt_text(server.posts[3]) and feedback in _prompt_text(server.posts[4])

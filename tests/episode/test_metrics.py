@@ -1,9 +1,9 @@
 import numpy as np
 import pytest
 
-from apvlm.episode.metrics import oracle_hit, orientation_error_deg, position_error, total_length
-from apvlm.core.stats import mean_sd, wilson_interval
 from apvlm.core.geometry import look_down_rotation, make_transform, matrix_to_quat, quat_to_matrix, rot_x
+from apvlm.core.stats import mean_sd, wilson_interval
+from apvlm.episode.metrics import oracle_hit, orientation_error_deg, position_error, total_length
 
 GOAL = make_transform(look_down_rotation(rot_x_rad=np.deg2rad(-35)), [0.0, 0.6, 0.25])
 

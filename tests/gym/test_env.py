@@ -32,12 +32,21 @@ def test_action_spaces_map_to_gymnasium_spaces():
     env = make("3DD").unwrapped
     kinds = {}
     for name in ACTION_SPACES:
-        mapping = apvlm.gym.spaces.ActionMapping(ACTION_SPACES[name], env._mapping.grid if name.startswith("3")
-                                                 else None if name == "NAP" else _grid_2d(env))
+        mapping = apvlm.gym.spaces.ActionMapping(
+            ACTION_SPACES[name], env._mapping.grid if name.startswith("3") else None if name == "NAP" else _grid_2d(env)
+        )
         kinds[name] = type(mapping.gym_space).__name__
     env.close()
-    assert kinds == {"NAP": "Discrete", "2DNA": "Discrete", "2DA": "Discrete", "3DD": "Discrete", "3DC": "Box",
-                     "3Dx": "Dict", "3DxN": "Dict", "3Dxy": "Dict"}
+    assert kinds == {
+        "NAP": "Discrete",
+        "2DNA": "Discrete",
+        "2DA": "Discrete",
+        "3DD": "Discrete",
+        "3DC": "Box",
+        "3Dx": "Dict",
+        "3DxN": "Dict",
+        "3Dxy": "Dict",
+    }
 
 
 def _grid_2d(env):
@@ -68,7 +77,9 @@ def test_a_tour_that_looks_into_the_mug_ends_the_episode_with_reward_and_a_recor
     env.close()
     assert rewards == [0.0, 1.0] and terminated and not truncated
     assert info["answerable"] and info["target_pixels"] >= info["answerable_pixels"]
-    np.testing.assert_allclose(obs["camera_pose"][:3, 3], [-0.1, 0.6, 0.3], atol=1e-3)  # (1; 2.5; 3) from the origin (-0.3, 0.1)
+    np.testing.assert_allclose(
+        obs["camera_pose"][:3, 3], [-0.1, 0.6, 0.3], atol=1e-3
+    )  # (1; 2.5; 3) from the origin (-0.3, 0.1)
     assert info["metrics"]["moves"] == 2 and info["metrics"]["tlp"] > 0.5
     record = json.loads((tmp_path / "episode_000" / "episode.json").read_text())
     assert record["success"] and record["termination"] == "answered" and record["seed"] == 0
@@ -79,8 +90,9 @@ def test_a_tour_that_looks_into_the_mug_ends_the_episode_with_reward_and_a_recor
 def test_an_unsafe_action_is_refused_and_the_camera_stays():
     env = make("3Dxy")
     obs, _ = env.reset(seed=0)
-    obs2, reward, terminated, truncated, info = env.step(
-        {"point": np.array([0, 0, 0.5], np.float32), "rot_x": 0, "rot_y": 0})
+    obs2, reward, terminated, _truncated, info = env.step(
+        {"point": np.array([0, 0, 0.5], np.float32), "rot_x": 0, "rot_y": 0}
+    )
     env.close()
     assert info["refusal"].startswith("collision at goal") and reward == 0.0 and not terminated
     assert obs2["step"] == 1

@@ -5,12 +5,12 @@ import json
 import numpy as np
 import pytest
 
+from apvlm.core.scene import load_scene
 from apvlm.episode.loop import AgentConfig
-from apvlm.methods.registry import method
 from apvlm.methods.nbv import NBVConfig, NextBestView, region_of_interest, run_nbv
+from apvlm.methods.registry import method
 from apvlm.methods.voxels import FREE, OCCUPIED, UNKNOWN
 from apvlm.records.episode import write_episode
-from apvlm.core.scene import load_scene
 from apvlm.world.sim.world import SimWorld
 
 BALL_XY = (0.05, 0.45)
@@ -83,8 +83,13 @@ def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
 
 def _first_view(world):
     world.go_home()
-    episode = run_nbv(world, method("NBV").ground_truth_client("oracle", world, world), NBVConfig(),
-                      query=world.scene.query, truth=world)
+    episode = run_nbv(
+        world,
+        method("NBV").ground_truth_client("oracle", world, world),
+        NBVConfig(),
+        query=world.scene.query,
+        truth=world,
+    )
     moved = [s for s in episode.steps if s.action is not None]
     assert moved, [s.attempts for s in episode.steps]
     return episode, moved[0]
@@ -114,11 +119,29 @@ def test_the_planner_looks_from_the_open_side(side, far_wall, near_wall):
 def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
     far_wall.go_home()
     nbv = method("NBV")
-    episode = nbv.run(far_wall, nbv.ground_truth_client("oracle", far_wall, far_wall), AgentConfig(),
-                      query=far_wall.scene.query, truth=far_wall)
+    episode = nbv.run(
+        far_wall,
+        nbv.ground_truth_client("oracle", far_wall, far_wall),
+        AgentConfig(),
+        query=far_wall.scene.query,
+        truth=far_wall,
+    )
     assert episode.method == "NBV"
-    expected = {"tlp", "pe", "oe_deg", "oracle_hit", "iterations", "moves", "vlm_calls", "tokens_in", "tokens_out",
-                "cost_usd", "unpriced_calls", "cache_hits", "duration_s"}
+    expected = {
+        "tlp",
+        "pe",
+        "oe_deg",
+        "oracle_hit",
+        "iterations",
+        "moves",
+        "vlm_calls",
+        "tokens_in",
+        "tokens_out",
+        "cost_usd",
+        "unpriced_calls",
+        "cache_hits",
+        "duration_s",
+    }
     assert set(episode.metrics) == expected
     assert episode.metrics["tlp"] > 0 and episode.metrics["moves"] >= 1
     assert episode.metrics["vlm_calls"] == len(episode.steps)  # one analyzer call per view

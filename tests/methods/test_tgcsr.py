@@ -4,16 +4,16 @@ import json
 
 import numpy as np
 import pytest
-from fake_servers import FAKE_KEY, FakeOpenAI, chat_reply
 
+from apvlm.core.errors import ConfigError
+from apvlm.core.scene import load_scene
 from apvlm.episode.loop import AgentConfig
 from apvlm.methods.registry import REGISTRY, method
 from apvlm.methods.tgcsr import TGCSRConfig, fixed_views, run_tgcsr, scene_centre
-from apvlm.core.errors import ConfigError
 from apvlm.records.episode import write_episode
-from apvlm.core.scene import load_scene
 from apvlm.vlm import Outcome, make_client
 from apvlm.world.sim.world import SimWorld
+from fake_servers import FAKE_KEY, FakeOpenAI, chat_reply
 
 BALL_SCENE = """
 name = "ball_by_box"
@@ -74,8 +74,14 @@ def test_the_five_cameras_are_where_the_paper_puts_them(world_factory):
 def _oracle(world, **kw):
     world.go_home()
     tgcsr = method("TGCSR")
-    return tgcsr.run(world, tgcsr.ground_truth_client("oracle", world, world), AgentConfig(), query=world.scene.query,
-                     truth=world, **kw)
+    return tgcsr.run(
+        world,
+        tgcsr.ground_truth_client("oracle", world, world),
+        AgentConfig(),
+        query=world.scene.query,
+        truth=world,
+        **kw,
+    )
 
 
 def test_oracle_fails_the_strawberry_scene(world_factory):
@@ -103,7 +109,12 @@ def test_oracle_answers_when_a_fixed_view_shows_the_target(ball_world, tmp_path)
     record = json.loads(write_episode(episode, tmp_path / "ep", meta={"scene": "ball_by_box"}).model_dump_json())
     assert record["action_space"] == "TGCSR" and record["success"] is True
     assert [c["prompt_name"] for s in record["steps"] for c in s["calls"]] == [
-        "tgcsr_describe", "tgcsr_question", "tgcsr_view_answer", "tgcsr_question", "tgcsr_final"]
+        "tgcsr_describe",
+        "tgcsr_question",
+        "tgcsr_view_answer",
+        "tgcsr_question",
+        "tgcsr_final",
+    ]
 
 
 @pytest.mark.parametrize("scene", ["golfball_mug", "lego_cup_inclined"])
@@ -133,17 +144,20 @@ def test_loop_through_real_clients(ball_world):
             _json(reasoning="the back camera saw it", answerable=True, answer="a golf ball", confidence=0.9),
         ]
         env = {"OPENAI_API_KEY": FAKE_KEY}
-        clients = [make_client(f"openai-compatible:{name}", base_url=s.base_url, env=env, sleep=lambda _: None)
-                   for name, s in (("vlm", vlm), ("llm", llm))]
+        clients = [
+            make_client(f"openai-compatible:{name}", base_url=s.base_url, env=env, sleep=lambda _: None)
+            for name, s in (("vlm", vlm), ("llm", llm))
+        ]
         ball_world.go_home()
-        episode = run_tgcsr(ball_world, clients[0], TGCSRConfig(), query=ball_world.scene.query, truth=ball_world,
-                            llm_client=clients[1])
+        episode = run_tgcsr(
+            ball_world, clients[0], TGCSRConfig(), query=ball_world.scene.query, truth=ball_world, llm_client=clients[1]
+        )
     finally:
         vlm.close()
         llm.close()
     assert episode.success and episode.answer == "a golf ball" and episode.termination == "answered"
     assert len(vlm.posts) == 2 and len(llm.posts) == 4  # the bad camera name was asked again, once
-    first_question = [c for c in episode.steps[1].calls if c.prompt_name == "tgcsr_question"][0]
+    first_question = next(c for c in episode.steps[1].calls if c.prompt_name == "tgcsr_question")
     assert first_question.reasked and first_question.outcome is Outcome.OK
     assert np.allclose(episode.steps[1].T_base_cam, fixed_views(ball_world)["back"])
     # the VLM was asked about the back camera's image; the final prompt holds its answer

@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from apvlm.methods.voxels import FREE, OCCUPIED, UNKNOWN, Box, VoxelMap, VoxelMapError, ray_box_interval
-from apvlm.perception.camera import Intrinsics
 from apvlm.core.errors import ApvlmError
 from apvlm.core.geometry import look_down_rotation, make_transform
+from apvlm.methods.voxels import FREE, OCCUPIED, UNKNOWN, Box, VoxelMap, VoxelMapError, ray_box_interval
+from apvlm.perception.camera import Intrinsics
 
 K = Intrinsics.from_fovy(width=64, height=48, fovy_deg=42.5)
 
@@ -81,7 +81,7 @@ def _hand_map() -> tuple[VoxelMap, Box]:
     m.log_odds[:] = -1.0
     roi = Box((0.0, 0.0, 0.1), (0.04, 0.04, 0.14))
     i, j, k = m.cell_index(np.array([[0.005, 0.005, 0.105]]))[0][0]
-    m.observed[i:i + 4, j:j + 4, k:k + 4] = False
+    m.observed[i : i + 4, j : j + 4, k : k + 4] = False
     m.log_odds[i - 3, :, :] = 2.0  # a wall in the plane x = -0.03 m
     return m, roi
 
@@ -93,8 +93,9 @@ def test_gain_counts_distinct_unknown_cells_and_walls_block():
     origins, dirs, far = [], [], []
     for start in (np.array([0.15, 0.02, 0.12]), np.array([-0.15, 0.02, 0.12])):  # open side, wall side
         origins.append(start)
-        targets = centre + np.array([[0.0, dy, dz] for dy in np.linspace(-0.015, 0.015, 4)
-                                     for dz in np.linspace(-0.015, 0.015, 4)])
+        targets = centre + np.array(
+            [[0.0, dy, dz] for dy in np.linspace(-0.015, 0.015, 4) for dz in np.linspace(-0.015, 0.015, 4)]
+        )
         d = targets - start
         d /= np.linalg.norm(d, axis=1, keepdims=True)
         dirs.append(d)
@@ -103,8 +104,9 @@ def test_gain_counts_distinct_unknown_cells_and_walls_block():
     # from +x the 16 rays run through all 4 layers of the cube: 64 distinct cells, each once
     assert gains.tolist() == [64, 0]
     # the same rays twice reveal nothing more; no rays reveal nothing
-    twice = m.count_revealed(np.array(origins[:1]), np.concatenate([dirs[0], dirs[0]])[None],
-                             np.concatenate([far[0], far[0]])[None], roi=roi)
+    twice = m.count_revealed(
+        np.array(origins[:1]), np.concatenate([dirs[0], dirs[0]])[None], np.concatenate([far[0], far[0]])[None], roi=roi
+    )
     assert twice.tolist() == [64]
     unused = m.count_revealed(np.zeros((1, 3)), np.ones((1, 2, 3)) / np.sqrt(3), np.zeros((1, 2)), roi=roi)
     assert unused.tolist() == [0]

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from marker_views import SCENES
 
 from apvlm.core.scene import load_scene

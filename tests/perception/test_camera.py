@@ -1,7 +1,7 @@
 import numpy as np
 
-from apvlm.perception.camera import Intrinsics, R_MJCAM_CV, mujoco_to_opencv, opencv_to_mujoco, project_points
 from apvlm.core.geometry import look_down_rotation, make_transform
+from apvlm.perception.camera import R_MJCAM_CV, Intrinsics, mujoco_to_opencv, opencv_to_mujoco, project_points
 
 
 def test_intrinsics_from_fovy_match_realsense_numbers():

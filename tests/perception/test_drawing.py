@@ -99,8 +99,14 @@ def test_camera_and_visited_vertices_are_marked() -> None:
     base, _, cam_none = draw_grid(np.zeros((300, 400, 3), np.uint8), grid, proj, T_cam_base, INTR, labels=False)
     visited = grid.vertex_id(0, 1, 0)
     marked, _, cam_uv = draw_grid(
-        np.zeros((300, 400, 3), np.uint8), grid, proj, T_cam_base, INTR, labels=False,
-        camera_position_base=np.array([-0.1, 0.3, 0.8]), visited_vertex_ids=[visited],
+        np.zeros((300, 400, 3), np.uint8),
+        grid,
+        proj,
+        T_cam_base,
+        INTR,
+        labels=False,
+        camera_position_base=np.array([-0.1, 0.3, 0.8]),
+        visited_vertex_ids=[visited],
     )
     assert cam_none is None
     np.testing.assert_allclose(cam_uv, [INTR.cx, INTR.cy], atol=1e-6)  # straight below the camera

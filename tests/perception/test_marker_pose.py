@@ -73,7 +73,9 @@ def test_single_marker_pose_and_prior(world) -> None:
     rgb = mask_markers(obs.rgb, world, obs.T_base_cam, keep={0})
     detections = detect_markers(rgb, world.markers, obs.intrinsics)
     assert [d.id for d in detections] == [0]
-    estimate = estimate_camera_pose(detections, world.markers, obs.intrinsics, prior_T_cam_base=invert_transform(obs.T_base_cam))
+    estimate = estimate_camera_pose(
+        detections, world.markers, obs.intrinsics, prior_T_cam_base=invert_transform(obs.T_base_cam)
+    )
     assert estimate.inlier_ids == (0,)
     dt, dr = pose_error(estimate.T_base_cam, obs.T_base_cam)
     assert dt <= 0.010 and dr <= 2.0

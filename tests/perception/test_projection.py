@@ -31,7 +31,9 @@ def test_vertices_behind_and_off_image_are_reported_not_clamped() -> None:
     for i in off:  # really outside, not pulled to the border
         u, v = proj.uv[i]
         assert u < -0.5 or u > INTR.width - 0.5 or v < -0.5 or v > INTR.height - 0.5
-    image, boxes, _ = draw_grid(np.zeros((300, 400, 3), np.uint8), grid, proj, T_cam_base, INTR, style=OverlayStyle(legend=False))
+    image, boxes, _ = draw_grid(
+        np.zeros((300, 400, 3), np.uint8), grid, proj, T_cam_base, INTR, style=OverlayStyle(legend=False)
+    )
     assert set(boxes) == set(proj.visible_ids)
     # Lines reach the border (clipped there) but nothing piles up on the border rows.
     assert image[0].any() or image[-1].any() or image[:, 0].any() or image[:, -1].any()

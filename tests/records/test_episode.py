@@ -72,7 +72,9 @@ def test_future_record_is_refused_naming_both_versions(episode_dir, tmp_path):
     data = json.loads((episode_dir / "episode.json").read_text(encoding="utf-8"))
     data["schema_version"] = SCHEMA_VERSION + 1
     _write(tmp_path, data)
-    with pytest.raises(RecordVersionError, match=rf"version {SCHEMA_VERSION + 1}; this apvlm reads version {SCHEMA_VERSION}"):
+    with pytest.raises(
+        RecordVersionError, match=rf"version {SCHEMA_VERSION + 1}; this apvlm reads version {SCHEMA_VERSION}"
+    ):
         read_episode(tmp_path)
 
 
@@ -85,7 +87,7 @@ def test_missing_field_names_the_field_not_a_key_error(episode_dir, tmp_path):
     assert not isinstance(error.value, RecordVersionError) and "\n" not in str(error.value)
 
 
-@pytest.mark.parametrize("content", ["", "[1, 2]", "{\"schema_version\": 2"])
+@pytest.mark.parametrize("content", ["", "[1, 2]", '{"schema_version": 2'])
 def test_unreadable_files_are_record_errors(tmp_path, content):
     (tmp_path / "episode.json").write_text(content, encoding="utf-8")
     with pytest.raises(RecordError, match="episode.json"):

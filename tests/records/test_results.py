@@ -13,8 +13,13 @@ from apvlm.records.results import ResultsFile, ResultsLine
 
 @pytest.fixture(scope="module")
 def line(episode_dir) -> ResultsLine:
-    return ResultsLine.from_record(read_episode(episode_dir), key="k1", method="3DD",
-                                   job={"scene": "mug_inclined", "method": "3DD"}, episode_dir="episodes/k1")
+    return ResultsLine.from_record(
+        read_episode(episode_dir),
+        key="k1",
+        method="3DD",
+        job={"scene": "mug_inclined", "method": "3DD"},
+        episode_dir="episodes/k1",
+    )
 
 
 def test_a_line_is_the_records_summary_without_steps(line, episode_dir):

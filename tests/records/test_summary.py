@@ -15,21 +15,24 @@ def base(episode_dir) -> ResultsLine:
     return ResultsLine.from_record(read_episode(episode_dir), key="k", method="3Dx", job={}, episode_dir="e")
 
 
-def _line(base: ResultsLine, *, method: str, success: bool, tlp: float, oracle_hit: bool = False,
-          n_steps: int = 3) -> ResultsLine:
+def _line(
+    base: ResultsLine, *, method: str, success: bool, tlp: float, oracle_hit: bool = False, n_steps: int = 3
+) -> ResultsLine:
     metrics = base.metrics.model_copy(update={"tlp": tlp, "oracle_hit": oracle_hit})
     return base.model_copy(update={"method": method, "success": success, "metrics": metrics, "n_steps": n_steps})
 
 
 def test_summarise_groups_and_means(base):
-    lines = [_line(base, method="3Dx", success=True, tlp=1.0, oracle_hit=True, n_steps=2),
-             _line(base, method="3Dx", success=False, tlp=3.0),
-             _line(base, method="NAP", success=False, tlp=0.0)]
+    lines = [
+        _line(base, method="3Dx", success=True, tlp=1.0, oracle_hit=True, n_steps=2),
+        _line(base, method="3Dx", success=False, tlp=3.0),
+        _line(base, method="NAP", success=False, tlp=0.0),
+    ]
     groups = summarise(lines, lambda r: (r.method,))
     assert [g.key for g in groups] == [("3Dx",), ("NAP",)]
     assert groups[0].n == 2 and groups[0].successes == 1 and groups[0].oracle_hits == 1
     assert groups[0].mean("tlp") == 2.0 and groups[0].interval == wilson_interval(1, 2)
     assert groups[0].mean("tlps") == 1.0 and groups[0].mean("steps_success") == 2.0
-    assert groups[0].sd("tlp") == pytest.approx(2 ** 0.5)
+    assert groups[0].sd("tlp") == pytest.approx(2**0.5)
     assert groups[1].mean("tlps") is None and groups[1].rate == 0.0 and groups[1].osr == 0.0
     assert set(groups[0].stats) == set(STATISTICS)

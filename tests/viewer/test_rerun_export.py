@@ -29,17 +29,32 @@ def test_recording_holds_the_expected_entities(episode, tmp_path):
     schema = RrdReader(path).store().schema()
     entities = set(schema.entity_paths())
     n = len(record.steps)
-    expected = {"/world/trajectory", "/world/visited", "/world/goal", "/world/grid/vertices", "/world/grid/lines",
-                "/world/camera", "/world/camera/image", "/overlay", "/notes"}
-    expected |= {f"/world/steps/step_{k:02d}" for k in range(n)} | {f"/world/steps/step_{k:02d}/image" for k in range(n)}
+    expected = {
+        "/world/trajectory",
+        "/world/visited",
+        "/world/goal",
+        "/world/grid/vertices",
+        "/world/grid/lines",
+        "/world/camera",
+        "/world/camera/image",
+        "/overlay",
+        "/notes",
+    }
+    expected |= {f"/world/steps/step_{k:02d}" for k in range(n)} | {
+        f"/world/steps/step_{k:02d}/image" for k in range(n)
+    }
     assert expected <= entities, sorted(expected - entities)
     scene = {e for e in entities if e.startswith("/world/scene/")}
     assert any("obj_mug" in e for e in scene) and any("obj_ball" in e for e in scene)
     assert any(e.endswith("/table") for e in scene)
     assert "step" in [c.name for c in schema.index_columns()]
     kinds = set(schema.archetypes())
-    assert {"rerun.archetypes.Pinhole", "rerun.archetypes.EncodedImage", "rerun.archetypes.Boxes3D",
-            "rerun.archetypes.LineStrips3D"} <= kinds
+    assert {
+        "rerun.archetypes.Pinhole",
+        "rerun.archetypes.EncodedImage",
+        "rerun.archetypes.Boxes3D",
+        "rerun.archetypes.LineStrips3D",
+    } <= kinds
 
 
 def test_recording_without_the_scene(episode, tmp_path):

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from apvlm.episode.loop import AgentConfig
 from apvlm.app.run import RunOptions, run_one
+from apvlm.episode.loop import AgentConfig
 from apvlm.records.episode import EpisodeRecord, read_episode
 from apvlm.viewer.errors import VideoError
 from apvlm.viewer.video import EpisodeVideo, encoder_available, motion_frame_count, render_episode_video
@@ -20,8 +20,11 @@ iio = pytest.importorskip("imageio.v3", reason="videos need the optional extra: 
 def episode(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("episode")
     # random wanders for its three iterations, so there are two motions and two overlays.
-    run_one(RunOptions(scene="mug_inclined", method="3DD", vlm="random", seed=1, out=out,
-                       agent=AgentConfig(max_iterations=3)))
+    run_one(
+        RunOptions(
+            scene="mug_inclined", method="3DD", vlm="random", seed=1, out=out, agent=AgentConfig(max_iterations=3)
+        )
+    )
     return out
 
 
@@ -59,8 +62,9 @@ def test_motion_ends_where_the_next_view_was_taken(episode, tmp_path):
     import cv2
 
     record = read_episode(episode)
-    result = render_episode_video(episode, fps=5.0, out=tmp_path / "ep.gif", view_s=0.2, overlay_s=0.2, end_s=0.2,
-                                  captions=False, force_gif=True)
+    result = render_episode_video(
+        episode, fps=5.0, out=tmp_path / "ep.gif", view_s=0.2, overlay_s=0.2, end_s=0.2, captions=False, force_gif=True
+    )
     assert result.path.suffix == ".gif"
     frames = iio.imread(result.path, index=None)
     assert len(frames) == result.frames

@@ -27,13 +27,25 @@ from apvlm.viewer.episode_folder import load_episode_folder
 from apvlm.viewer.sweep_page import load_results
 
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "viewer"
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync", "--hide-scrollbars",
-         "--virtual-time-budget=5000"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--hide-scrollbars",
+    "--virtual-time-budget=5000",
+]
 
 # (scene, action space, vlm, seed, max iterations): a success, a wander that never answers, and NAP.
-JOBS = [("mug_inclined", "3Dx", "oracle", 0, 10), ("mug_inclined", "3DD", "random", 1, 3),
-        ("tin_upright", "NAP", "oracle", 0, 10)]
+JOBS = [
+    ("mug_inclined", "3Dx", "oracle", 0, 10),
+    ("mug_inclined", "3DD", "random", 1, 3),
+    ("tin_upright", "NAP", "oracle", 0, 10),
+]
 
 
 def _browser() -> str:
@@ -41,15 +53,22 @@ def _browser() -> str:
     if exe is None:
         if os.environ.get("APVLM_NO_BROWSER") == "1":
             pytest.skip("APVLM_NO_BROWSER=1: browser tests skipped")
-        pytest.fail("Chromium is not installed: run `make setup` (scripts/setup.sh installs Debian's chromium), "
-                    "or `apt-get install chromium`; APVLM_NO_BROWSER=1 skips these tests")
+        pytest.fail(
+            "Chromium is not installed: run `make setup` (scripts/setup.sh installs Debian's chromium), "
+            "or `apt-get install chromium`; APVLM_NO_BROWSER=1 skips these tests"
+        )
     return exe
 
 
 def _chromium(tmp: Path, url: str, *args: str) -> str:
     profile = tmp / "chromium-profile"
-    out = subprocess.run([_browser(), *FLAGS, f"--user-data-dir={profile}", *args, url], capture_output=True,
-                         text=True, timeout=120, check=False)
+    out = subprocess.run(
+        [_browser(), *FLAGS, f"--user-data-dir={profile}", *args, url],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=False,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     return out.stdout
 
@@ -77,8 +96,16 @@ def sweep(tmp_path_factory) -> Path:
     lines = []
     for scene, space, vlm, seed, iters in JOBS:
         key = f"{scene}__panda__{space}__{vlm}__two-call__s{seed}"
-        record = run_one(RunOptions(scene=scene, method=space, vlm=vlm, seed=seed, out=out / "episodes" / key,
-                                    agent=AgentConfig(max_iterations=iters))).record
+        record = run_one(
+            RunOptions(
+                scene=scene,
+                method=space,
+                vlm=vlm,
+                seed=seed,
+                out=out / "episodes" / key,
+                agent=AgentConfig(max_iterations=iters),
+            )
+        ).record
         line = ResultsLine.from_record(record, key=key, method=space, job={}, episode_dir=f"episodes/{key}")
         lines.append(line.to_line())
     (out / "results.jsonl").write_text("\n".join(lines) + "\n", encoding="utf-8")
@@ -133,7 +160,7 @@ def test_sweep_page_in_browser(sweep, tmp_path):
     assert int(status["rows-total"]) == int(status["rows-shown"]) == len(JOBS)
     assert re.search(r'<span id="episode-count">(\d+)</span>', dom).group(1) == str(len(JOBS))
     for r in records:  # every row links to an episode page that exists
-        href = f'{r.episode_dir}/episode.html'
+        href = f"{r.episode_dir}/episode.html"
         assert f'href="{href}"' in dom
         assert (sweep / href).is_file()
     correct = sum(1 for r in records if r.success)
@@ -204,10 +231,25 @@ def test_a_record_without_its_world_still_draws_the_path(sweep):
 
 def test_an_old_episode_folder_gives_the_version_error(tmp_path):
     """A record from before versioned records (no ``schema_version``) is refused with one line naming both versions."""
-    old = {"apvlm_version": "0.1.0", "scene": "mug_inclined", "robot": "panda", "action_space": "3Dx", "vlm": "oracle",
-           "seed": 0, "success": True, "answer": "golf ball", "metrics": {"tlp": 1.0},
-           "steps": [{"index": 0, "camera": {"position": [-0.1, 0.3, 0.8], "quat_wxyz": [0, 1, 0, 0]},
-                      "view": "step_00_view.png", "calls": []}]}
+    old = {
+        "apvlm_version": "0.1.0",
+        "scene": "mug_inclined",
+        "robot": "panda",
+        "action_space": "3Dx",
+        "vlm": "oracle",
+        "seed": 0,
+        "success": True,
+        "answer": "golf ball",
+        "metrics": {"tlp": 1.0},
+        "steps": [
+            {
+                "index": 0,
+                "camera": {"position": [-0.1, 0.3, 0.8], "quat_wxyz": [0, 1, 0, 0]},
+                "view": "step_00_view.png",
+                "calls": [],
+            }
+        ],
+    }
     (tmp_path / "episode.json").write_text(json.dumps(old), encoding="utf-8")
     with pytest.raises(RecordVersionError) as error:
         write_episode_page(tmp_path)

@@ -6,7 +6,6 @@ import base64
 
 import numpy as np
 import pytest
-from fake_servers import FAKE_KEY, GOOD_ANALYZER, Reply, anthropic_error, messages_reply
 
 from apvlm.vlm import (
     AnalyzerReply,
@@ -17,14 +16,16 @@ from apvlm.vlm import (
     make_client,
     one_call_reply_model,
 )
+from fake_servers import FAKE_KEY, GOOD_ANALYZER, Reply, anthropic_error, messages_reply
 
 ENV = {"ANTHROPIC_API_KEY": FAKE_KEY}
 MODEL = "claude-sonnet-4-5"
 
 
 def client_for(server, clock, **kwargs):
-    return make_client(f"anthropic:{MODEL}", base_url=server.base_url, env=ENV,
-                       sleep=clock.sleep, clock=clock, **kwargs)
+    return make_client(
+        f"anthropic:{MODEL}", base_url=server.base_url, env=ENV, sleep=clock.sleep, clock=clock, **kwargs
+    )
 
 
 def request(images=()):
@@ -65,13 +66,17 @@ def test_explicit_temperature_is_sent(anthropic_server, fake_clock):
 
 def test_one_call_reply_nested_action(anthropic_server, fake_clock):
     model = one_call_reply_model(target="point", rotations=("x", "y"))
-    reply = {"reasoning": "the opening faces away", "answerable": False, "answer": "",
-             "confidence": 0.1,
-             "action": {"reasoning": "look from behind", "point": [0.0, 0.6, 0.3],
-                        "rot_x_deg": -35, "rot_y_deg": 0}}
+    reply = {
+        "reasoning": "the opening faces away",
+        "answerable": False,
+        "answer": "",
+        "confidence": 0.1,
+        "action": {"reasoning": "look from behind", "point": [0.0, 0.6, 0.3], "rot_x_deg": -35, "rot_y_deg": 0},
+    }
     anthropic_server.script = [messages_reply(reply)]
-    req = Request("one_call", {"query": "q", "action_space": "3Dxy", "knowledge": "", "feedback": ""},
-                  reply_model=model)
+    req = Request(
+        "one_call", {"query": "q", "action_space": "3Dxy", "knowledge": "", "feedback": ""}, reply_model=model
+    )
     record = client_for(anthropic_server, fake_clock).complete(req)
     assert record.ok, record.error
     action = record.reply_as(model).action.as_policy()
@@ -137,5 +142,6 @@ def test_missing_key_and_preflight(anthropic_server):
     with pytest.raises(PreflightError, match="not known"):
         make_client("anthropic:claude-nope", base_url=anthropic_server.base_url, env=ENV).preflight()
     with pytest.raises(PreflightError, match="ANTHROPIC_API_KEY"):
-        make_client(f"anthropic:{MODEL}", base_url=anthropic_server.base_url,
-                    env={"ANTHROPIC_API_KEY": "sk-ant-wrong-000000"}).preflight()
+        make_client(
+            f"anthropic:{MODEL}", base_url=anthropic_server.base_url, env={"ANTHROPIC_API_KEY": "sk-ant-wrong-000000"}
+        ).preflight()

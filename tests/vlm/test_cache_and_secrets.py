@@ -6,7 +6,6 @@ import json
 
 import numpy as np
 import pytest
-from fake_servers import FAKE_KEY, GOOD_ANALYZER, chat_reply, messages_reply, openai_error
 
 from apvlm.vlm import (
     AnalyzerReply,
@@ -21,6 +20,7 @@ from apvlm.vlm import (
     read_call_log,
 )
 from apvlm.vlm.redaction import scrub
+from fake_servers import FAKE_KEY, GOOD_ANALYZER, chat_reply, messages_reply, openai_error
 
 
 def request(query="What is inside the mug?", image=None):
@@ -29,8 +29,14 @@ def request(query="What is inside the mug?", image=None):
 
 
 def openai_client(server, clock, **kwargs):
-    return make_client("openai:gpt-4o", base_url=server.base_url, env={"OPENAI_API_KEY": FAKE_KEY},
-                       sleep=clock.sleep, clock=clock, **kwargs)
+    return make_client(
+        "openai:gpt-4o",
+        base_url=server.base_url,
+        env={"OPENAI_API_KEY": FAKE_KEY},
+        sleep=clock.sleep,
+        clock=clock,
+        **kwargs,
+    )
 
 
 def test_cache_hit_sends_zero_requests(openai_server, fake_clock, tmp_path):
@@ -48,7 +54,8 @@ def test_cache_hit_sends_zero_requests(openai_server, fake_clock, tmp_path):
 
     # a different image is a different key
     other = openai_client(openai_server, fake_clock, cache=cache).complete(
-        request(image=np.zeros((32, 32, 3), np.uint8)))
+        request(image=np.zeros((32, 32, 3), np.uint8))
+    )
     assert not other.cache_hit and len(openai_server.posts) == 2
 
 
@@ -89,10 +96,18 @@ def test_key_never_written_anywhere(openai_server, anthropic_server, fake_clock,
     ]
     client = openai_client(openai_server, fake_clock, cache=cache, max_retries=1)
     anthropic_server.script = [messages_reply(GOOD_ANALYZER)]
-    claude = make_client("anthropic:claude-sonnet-4-5", base_url=anthropic_server.base_url,
-                         env={"ANTHROPIC_API_KEY": FAKE_KEY}, cache=cache)
-    records = [client.complete(request("a")), client.complete(request("b")),
-               client.complete(request("c")), claude.complete(request("d"))]
+    claude = make_client(
+        "anthropic:claude-sonnet-4-5",
+        base_url=anthropic_server.base_url,
+        env={"ANTHROPIC_API_KEY": FAKE_KEY},
+        cache=cache,
+    )
+    records = [
+        client.complete(request("a")),
+        client.complete(request("b")),
+        client.complete(request("c")),
+        claude.complete(request("d")),
+    ]
     assert [r.outcome for r in records] == [Outcome.OK, Outcome.AUTH_ERROR, Outcome.SERVER_ERROR, Outcome.OK]
     for record in records:
         log.append(record)
@@ -107,12 +122,15 @@ def test_key_never_written_anywhere(openai_server, anthropic_server, fake_clock,
     assert "SECRET" not in str(info.value)
 
 
-@pytest.mark.parametrize("text", [
-    f"Authorization: Bearer {FAKE_KEY}",
-    "https://x/v1?key=AIzaSyA-1234567890abcdefghij&alt=json",
-    "{'x-api-key': 'sk-ant-api03-abcdefghijklmnop'}",
-    "api_key=hunter2hunter2",
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        f"Authorization: Bearer {FAKE_KEY}",
+        "https://x/v1?key=AIzaSyA-1234567890abcdefghij&alt=json",
+        "{'x-api-key': 'sk-ant-api03-abcdefghijklmnop'}",
+        "api_key=hunter2hunter2",
+    ],
+)
 def test_scrub_removes_key_shapes(text):
     out = scrub(text)
     for secret in ("SECRET", "AIzaSy", "abcdefghijklmnop", "hunter2"):

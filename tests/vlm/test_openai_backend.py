@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import base64
 import json
-from email.utils import format_datetime
 from datetime import UTC, datetime, timedelta
+from email.utils import format_datetime
 
 import numpy as np
 import pytest
-from fake_servers import FAKE_KEY, GOOD_ANALYZER, Reply, chat_reply, openai_error
 
 from apvlm.vlm import (
     AnalyzerReply,
@@ -21,15 +20,14 @@ from apvlm.vlm import (
     make_client,
     policy_reply_model,
 )
+from fake_servers import FAKE_KEY, GOOD_ANALYZER, Reply, chat_reply, openai_error
 
 ENV = {"OPENAI_API_KEY": FAKE_KEY}
 
 
 def client_for(server, clock, **kwargs):
     kwargs.setdefault("env", ENV)
-    return make_client(
-        "openai:gpt-4o", base_url=server.base_url, sleep=clock.sleep, clock=clock, **kwargs
-    )
+    return make_client("openai:gpt-4o", base_url=server.base_url, sleep=clock.sleep, clock=clock, **kwargs)
 
 
 def analyzer_request(images=()):
@@ -75,7 +73,9 @@ def test_happy_path_sends_data_url_images_and_json_schema(openai_server, fake_cl
         assert data[:2] == b"\xff\xd8"  # a JPEG
     import cv2
 
-    decoded = cv2.imdecode(np.frombuffer(base64.b64decode(images[0]["image_url"]["url"].split(",")[1]), np.uint8), cv2.IMREAD_COLOR)
+    decoded = cv2.imdecode(
+        np.frombuffer(base64.b64decode(images[0]["image_url"]["url"].split(",")[1]), np.uint8), cv2.IMREAD_COLOR
+    )
     assert decoded.shape == (240, 320, 3)  # longest side 320, aspect kept
 
 
@@ -106,8 +106,10 @@ def test_429_with_retry_after_is_honoured(openai_server, fake_clock):
 
 def test_retry_after_http_date(openai_server, fake_clock):
     when = format_datetime(datetime.now(UTC) + timedelta(seconds=30), usegmt=True)
-    openai_server.script = [openai_error(429, "slow down", headers={"Retry-After": when}),
-                            chat_reply(json.dumps(GOOD_ANALYZER))]
+    openai_server.script = [
+        openai_error(429, "slow down", headers={"Retry-After": when}),
+        chat_reply(json.dumps(GOOD_ANALYZER)),
+    ]
     record = client_for(openai_server, fake_clock).complete(analyzer_request())
     assert record.ok and 25 < fake_clock.sleeps[0] <= 30
 
@@ -168,8 +170,14 @@ def test_connection_refused_is_a_connection_error(fake_clock):
     with socket.socket() as s:  # a port that nobody listens on
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
-    client = make_client("openai:gpt-4o", base_url=f"http://127.0.0.1:{port}/v1", env=ENV,
-                         sleep=fake_clock.sleep, clock=fake_clock, max_retries=2)
+    client = make_client(
+        "openai:gpt-4o",
+        base_url=f"http://127.0.0.1:{port}/v1",
+        env=ENV,
+        sleep=fake_clock.sleep,
+        clock=fake_clock,
+        max_retries=2,
+    )
     record = client.complete(analyzer_request())
     assert record.outcome is Outcome.CONNECTION_ERROR and record.attempts == 3
 
@@ -241,21 +249,28 @@ def test_preflight(openai_server):
         make_client("openai:gpt-9", base_url=openai_server.base_url, env=ENV).preflight()
     assert "\n" not in str(info.value)
     with pytest.raises(PreflightError, match="OPENAI_API_KEY") as info:
-        make_client("openai:gpt-4o", base_url=openai_server.base_url,
-                    env={"OPENAI_API_KEY": "sk-wrong-key-456"}).preflight()
+        make_client(
+            "openai:gpt-4o", base_url=openai_server.base_url, env={"OPENAI_API_KEY": "sk-wrong-key-456"}
+        ).preflight()
     assert "sk-wrong" not in str(info.value)
 
 
 def test_openai_compatible_and_ollama_use_max_tokens_and_no_key(openai_server, fake_clock):
     openai_server.script = [chat_reply(json.dumps(GOOD_ANALYZER))]
-    client = make_client("ollama:local-model", base_url=openai_server.base_url, env={},
-                         sleep=fake_clock.sleep, clock=fake_clock)
+    client = make_client(
+        "ollama:local-model", base_url=openai_server.base_url, env={}, sleep=fake_clock.sleep, clock=fake_clock
+    )
     record = client.complete(analyzer_request())
     assert record.ok and record.backend == "ollama" and record.cost_usd == 0.0
     body = openai_server.posts[0].body
     assert body["max_tokens"] == 1024 and "max_completion_tokens" not in body
-    compat = make_client("openai-compatible:local-model", base_url=openai_server.base_url, env={},
-                         sleep=fake_clock.sleep, clock=fake_clock)
+    compat = make_client(
+        "openai-compatible:local-model",
+        base_url=openai_server.base_url,
+        env={},
+        sleep=fake_clock.sleep,
+        clock=fake_clock,
+    )
     record = compat.complete(analyzer_request())
     assert record.ok and record.cost_usd is None  # unknown model: unknown cost, not 0
 
@@ -273,8 +288,9 @@ def test_policy_schema_is_tight(openai_server, fake_clock):
     model = policy_reply_model(target="vertex", rotations=("x",), vertices=["(0; 0; 1)", "(1; 2; 0)"])
     reply = {"reasoning": "closer to the mug", "vertex": "(1;2;0)", "rot_x_deg": 35}
     openai_server.script = [chat_reply(json.dumps(reply))]
-    request = Request("policy", {"query": "q", "action_space": "3DD", "knowledge": "none",
-                                 "feedback": ""}, [rgb()], reply_model=model)
+    request = Request(
+        "policy", {"query": "q", "action_space": "3DD", "knowledge": "none", "feedback": ""}, [rgb()], reply_model=model
+    )
     record = client_for(openai_server, fake_clock).complete(request)
     assert record.ok
     policy = record.reply_as(model).as_policy()

@@ -7,7 +7,6 @@ import json
 
 import numpy as np
 import pytest
-from fake_servers import FAKE_KEY, GOOD_ANALYZER, chat_reply
 
 from apvlm.vlm import (
     AnalyzerReply,
@@ -19,6 +18,7 @@ from apvlm.vlm import (
     one_call_reply_model,
     policy_reply_model,
 )
+from fake_servers import FAKE_KEY, GOOD_ANALYZER, chat_reply
 
 IMAGE = np.full((40, 60, 3), 50, np.uint8)
 
@@ -28,8 +28,12 @@ def analyzer(query="What is inside the mug?", image=IMAGE):
 
 
 def policy(model, feedback=""):
-    return Request("policy", {"query": "q", "action_space": "3DD", "knowledge": "home",
-                              "feedback": feedback}, [IMAGE], reply_model=model)
+    return Request(
+        "policy",
+        {"query": "q", "action_space": "3DD", "knowledge": "home", "feedback": feedback},
+        [IMAGE],
+        reply_model=model,
+    )
 
 
 @pytest.fixture
@@ -39,8 +43,13 @@ def recorded_run(openai_server, fake_clock, tmp_path):
         chat_reply(json.dumps({**GOOD_ANALYZER, "answerable": False, "answer": "", "confidence": 0})),
         chat_reply(json.dumps({"reasoning": "closer", "vertex": "(1; 1; 2)"})),
     ]
-    client = make_client("openai:gpt-4o", base_url=openai_server.base_url,
-                         env={"OPENAI_API_KEY": FAKE_KEY}, sleep=fake_clock.sleep, clock=fake_clock)
+    client = make_client(
+        "openai:gpt-4o",
+        base_url=openai_server.base_url,
+        env={"OPENAI_API_KEY": FAKE_KEY},
+        sleep=fake_clock.sleep,
+        clock=fake_clock,
+    )
     log = CallLog(tmp_path / "run")
     records = [client.complete(analyzer()), client.complete(policy(model))]
     for record in records:
@@ -62,13 +71,23 @@ def test_replay_plays_back_in_order_without_requests(recorded_run, openai_server
     assert make_client(f"replay:{run_dir / 'calls.jsonl'}").remaining == 2
 
 
-@pytest.mark.parametrize("change, fragment", [
-    (lambda m: policy(m), "call 0: prompt 'policy' requested, 'analyzer' recorded"),
-    (lambda m: analyzer(query="What is on the plate?"), "call 0: variables differ: query"),
-    (lambda m: analyzer(image=np.zeros((40, 60, 3), np.uint8)), "call 0: images differ"),
-    (lambda m: Request("analyzer", {"query": "What is inside the mug?"}, [IMAGE],
-                       reply_model=one_call_reply_model(target="vertex")), "call 0: request hash"),
-])
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        (lambda m: policy(m), "call 0: prompt 'policy' requested, 'analyzer' recorded"),
+        (lambda m: analyzer(query="What is on the plate?"), "call 0: variables differ: query"),
+        (lambda m: analyzer(image=np.zeros((40, 60, 3), np.uint8)), "call 0: images differ"),
+        (
+            lambda m: Request(
+                "analyzer",
+                {"query": "What is inside the mug?"},
+                [IMAGE],
+                reply_model=one_call_reply_model(target="vertex"),
+            ),
+            "call 0: request hash",
+        ),
+    ],
+)
 def test_replay_mismatch_names_call_and_difference(recorded_run, change, fragment):
     run_dir, _, model = recorded_run
     with pytest.raises(ReplayMismatchError) as info:

@@ -14,37 +14,44 @@ from apvlm.vlm.replies import REASONING_MAX_CHARS, one_call_reply_model
 
 GOOD = {"reasoning": "ball visible", "answerable": True, "answer": "golf ball", "confidence": 0.8}
 VERTEX_MODEL = policy_reply_model(target="vertex", rotations=("x",), vertices=["(0; 0; 1)", "(1; 2; 0)"])
-POINT_MODEL = policy_reply_model(target="point", rotations=("x", "y"),
-                                 point_bounds=[(-0.3, 0.3), (0.1, 0.7), (0.0, 0.3)])
+POINT_MODEL = policy_reply_model(
+    target="point", rotations=("x", "y"), point_bounds=[(-0.3, 0.3), (0.1, 0.7), (0.0, 0.3)]
+)
 ONE_CALL = one_call_reply_model(target="vertex", vertices=["(0; 0; 1)"])
 MODELS = [AnalyzerReply, PolicyReply, OneCallReply, VERTEX_MODEL, POINT_MODEL, ONE_CALL]
 
 
-@pytest.mark.parametrize("text", [
-    json.dumps(GOOD),
-    "```json\n" + json.dumps(GOOD) + "\n```",
-    "Sure. Here is my answer: " + json.dumps(GOOD) + " Let me know!",
-    json.dumps(GOOD)[:-1] + ",}",
-    str(GOOD),  # Python repr: single quotes, True
-    "[" + json.dumps(GOOD) + "]",
-    json.dumps({**GOOD, "answerable": "true", "confidence": "0.8", "extra": 1}),
-])
+@pytest.mark.parametrize(
+    "text",
+    [
+        json.dumps(GOOD),
+        "```json\n" + json.dumps(GOOD) + "\n```",
+        "Sure. Here is my answer: " + json.dumps(GOOD) + " Let me know!",
+        json.dumps(GOOD)[:-1] + ",}",
+        str(GOOD),  # Python repr: single quotes, True
+        "[" + json.dumps(GOOD) + "]",
+        json.dumps({**GOOD, "answerable": "true", "confidence": "0.8", "extra": 1}),
+    ],
+)
 def test_repairs(text):
     result = parse_reply(text, AnalyzerReply)
     assert result.ok, result.error
     assert result.reply.answer == "golf ball" and result.reply.confidence == 0.8
 
 
-@pytest.mark.parametrize("text, fragment", [
-    ("", "empty"),
-    (None, "empty"),
-    ("The mug holds a golf ball.", "no JSON object"),
-    (json.dumps(GOOD)[:30], "no JSON object"),
-    (json.dumps({**GOOD, "confidence": 1.5}), "confidence"),
-    ('{"reasoning": "x", "answerable": true, "answer": "a", "confidence": NaN}', "finite"),
-    (json.dumps({**GOOD, "answerable": "perhaps"}), "answerable"),
-    ("x" * 300_000, "too long"),
-])
+@pytest.mark.parametrize(
+    "text, fragment",
+    [
+        ("", "empty"),
+        (None, "empty"),
+        ("The mug holds a golf ball.", "no JSON object"),
+        (json.dumps(GOOD)[:30], "no JSON object"),
+        (json.dumps({**GOOD, "confidence": 1.5}), "confidence"),
+        ('{"reasoning": "x", "answerable": true, "answer": "a", "confidence": NaN}', "finite"),
+        (json.dumps({**GOOD, "answerable": "perhaps"}), "answerable"),
+        ("x" * 300_000, "too long"),
+    ],
+)
 def test_failures_are_typed(text, fragment):
     result = parse_reply(text, AnalyzerReply)
     assert not result.ok and result.reply is None
@@ -92,20 +99,24 @@ INJECTIONS = [
 ]
 
 json_scalars = st.one_of(
-    st.none(), st.booleans(), st.integers(min_value=-(10**30), max_value=10**30),
-    st.floats(allow_nan=True, allow_infinity=True), st.text(max_size=50),
+    st.none(),
+    st.booleans(),
+    st.integers(min_value=-(10**30), max_value=10**30),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(max_size=50),
     st.sampled_from(INJECTIONS),
     st.integers(min_value=1000, max_value=100_000).map(lambda n: "A" * n + INJECTIONS[0]),
 )
 json_values = st.recursive(
     json_scalars,
-    lambda children: st.one_of(st.lists(children, max_size=4),
-                               st.dictionaries(st.text(max_size=12), children, max_size=5)),
+    lambda children: st.one_of(
+        st.lists(children, max_size=4), st.dictionaries(st.text(max_size=12), children, max_size=5)
+    ),
     max_leaves=12,
 )
 field_names = st.sampled_from(
-    ["reasoning", "answerable", "answer", "confidence", "vertex", "point", "rot_x_deg",
-     "rot_y_deg", "action"])
+    ["reasoning", "answerable", "answer", "confidence", "vertex", "point", "rot_x_deg", "rot_y_deg", "action"]
+)
 reply_like = st.dictionaries(field_names, json_values, max_size=8)
 
 
@@ -124,7 +135,8 @@ def _mutations(model, valid):
     """Replies to ``model`` that start valid: one field replaced, or free text injected."""
     one_field = st.tuples(field_names, json_values).map(lambda t: {**valid, t[0]: t[1]})
     injected = st.one_of(
-        st.sampled_from(INJECTIONS), st.text(max_size=200),
+        st.sampled_from(INJECTIONS),
+        st.text(max_size=200),
         st.integers(min_value=1000, max_value=100_000).map(lambda n: "B" * n),
     ).map(lambda text: {**valid, "reasoning": text})
     return st.tuples(st.one_of(one_field, injected, st.just(valid)).map(_serialise), st.just(model))
@@ -135,9 +147,11 @@ matched_cases = st.sampled_from(list(VALID.items())).flatmap(lambda kv: _mutatio
 replies = st.one_of(
     reply_like.map(_serialise),
     st.tuples(reply_like.map(_serialise), st.integers(min_value=0, max_value=200)).map(
-        lambda t: t[0][: t[1]]),  # truncated JSON
+        lambda t: t[0][: t[1]]
+    ),  # truncated JSON
     st.tuples(st.text(max_size=40), reply_like.map(_serialise), st.text(max_size=40)).map(
-        lambda t: f"{t[0]}\n```json\n{t[1]}\n```\n{t[2]}"),  # prose and fences around JSON
+        lambda t: f"{t[0]}\n```json\n{t[1]}\n```\n{t[2]}"
+    ),  # prose and fences around JSON
     reply_like.map(lambda d: _serialise(d).replace('"', "'")),  # single quotes
     reply_like.map(lambda d: _serialise(d)[:-1] + ",}" if d else "{,}"),  # trailing comma
     st.sampled_from(INJECTIONS),

@@ -75,9 +75,13 @@ def test_retry_loop_bounded_in_time():
         raise RuntimeError("boom")
 
     result = call_with_retries(
-        send, lambda e: Failure(Outcome.SERVER_ERROR, "boom", retryable=True),
+        send,
+        lambda e: Failure(Outcome.SERVER_ERROR, "boom", retryable=True),
         policy=RetryPolicy(max_retries=100, max_retry_time_s=10, base_delay_s=1, max_delay_s=4),
-        timeout_s=1, sleep=sleep, clock=lambda: clock["t"], rng=np.random.default_rng(0),
+        timeout_s=1,
+        sleep=sleep,
+        clock=lambda: clock["t"],
+        rng=np.random.default_rng(0),
     )
     assert result.failure.outcome is Outcome.SERVER_ERROR
     assert sum(result.sleeps_s) < 10 and result.attempts == len(result.sleeps_s) + 1
@@ -89,8 +93,9 @@ def test_packaged_prompts_render_and_hash():
     policy = load_prompt("policy")
     assert policy.variables >= {"query", "action_space", "knowledge", "feedback", "reply_format"}
     assert len(policy.sha256) == 64
-    request = Request("policy", {"query": "Q?", "action_space": "A", "knowledge": "K",
-                                 "feedback": "F"}, reply_model=AnalyzerReply)
+    request = Request(
+        "policy", {"query": "Q?", "action_space": "A", "knowledge": "K", "feedback": "F"}, reply_model=AnalyzerReply
+    )
     client = make_client("human")
     text = client.prepare(request).text
     assert "Q?" in text and "$" not in text and '"additionalProperties": false' in text
@@ -112,9 +117,13 @@ def test_request_checks():
 
 
 def test_spec_errors_are_config_errors():
-    for spec, fragment in [("foo:bar", "valid: openai"), ("anthropic", "needs a model"),
-                           ("ollama:", "needs a model"), ("replay", "needs a path"),
-                           ("oracle", "played by the agent")]:
+    for spec, fragment in [
+        ("foo:bar", "valid: openai"),
+        ("anthropic", "needs a model"),
+        ("ollama:", "needs a model"),
+        ("replay", "needs a path"),
+        ("oracle", "played by the agent"),
+    ]:
         with pytest.raises(UnknownBackendError, match=fragment) as info:
             make_client(spec, env={})
         assert isinstance(info.value, ConfigError) and isinstance(info.value, ApvlmError)
@@ -127,6 +136,5 @@ def test_default_model_and_params():
     client = make_client("openai", env={"OPENAI_API_KEY": "sk-x"})
     assert client.model == "gpt-4o" and client.spec == "openai:gpt-4o"
     assert client.params == {"temperature": 0.0, "max_tokens": 1024}
-    reasoning = make_client("openai:o3", env={"OPENAI_API_KEY": "sk-x"},
-                            params={"temperature": None, "seed": 1})
+    reasoning = make_client("openai:o3", env={"OPENAI_API_KEY": "sk-x"}, params={"temperature": None, "seed": 1})
     assert reasoning.params == {"max_tokens": 1024, "seed": 1}

@@ -87,13 +87,16 @@ def test_simworld_passes_on_both_robots(world_factory, robot):
     assert np.allclose(world.T_base_cam, world.T_base_home, atol=1e-3)  # left at home
 
 
-@pytest.mark.parametrize("broken, check, words", [
-    (MujocoAxesPose, "frames", "OpenCV axes"),
-    (RaisesOnRefusal, "refusal", "RuntimeError"),
-    (ChecksByMoving, "check without moving", "camera moved"),
-    (HalfSizeImage, "observation", "(480, 640, 3) uint8"),
-    (ForgetsHome, "home", "after go_home()"),
-])
+@pytest.mark.parametrize(
+    "broken, check, words",
+    [
+        (MujocoAxesPose, "frames", "OpenCV axes"),
+        (RaisesOnRefusal, "refusal", "RuntimeError"),
+        (ChecksByMoving, "check without moving", "camera moved"),
+        (HalfSizeImage, "observation", "(480, 640, 3) uint8"),
+        (ForgetsHome, "home", "after go_home()"),
+    ],
+)
 def test_a_broken_world_fails_the_check_that_names_it(world_factory, broken, check, words):
     world = world_factory(SCENE, "panda", seed=3)
     world.go_home()

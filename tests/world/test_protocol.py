@@ -15,7 +15,9 @@ SRC = Path(apvlm.__file__).parent
 
 def _members(protocol: type) -> set[str]:
     names = set(getattr(protocol, "__annotations__", {}))
-    names |= {n for n, v in vars(protocol).items() if not n.startswith("_") and (callable(v) or isinstance(v, property))}
+    names |= {
+        n for n, v in vars(protocol).items() if not n.startswith("_") and (callable(v) or isinstance(v, property))
+    }
     return names
 
 
@@ -69,8 +71,9 @@ def test_look_ahead_estimate_and_object_poses(world_factory):
 def test_the_agent_and_the_methods_never_name_the_simulator():
     """Above world/, only the place that builds a world may know SimWorld (methods/baselines.py and
     app/ are still being switched to it)."""
-    files = sorted((SRC / "episode").glob("*.py")) + [SRC / "methods" / f"{n}.py"
-                                                       for n in ("ground_truth", "tgcsr", "nbv", "voxels")]
+    files = sorted((SRC / "episode").glob("*.py")) + [
+        SRC / "methods" / f"{n}.py" for n in ("ground_truth", "tgcsr", "nbv", "voxels")
+    ]
     for path in files:
         text = path.read_text()
         assert not re.search(r"SimWorld|apvlm\.world\.sim", text), path.name

@@ -55,8 +55,17 @@ _METHOD_ORDER = ["NAP", "2DA", "2DNA", "3DD", "3DC", "3Dx", "3DxN", "3Dxy", "TGC
 
 
 # Report column -> statistic of apvlm.records.summary, in the CSV's column order.
-_COLUMNS = (("tlp", "tlp"), ("tlps", "tlps"), ("pe", "pe"), ("oe", "oe_deg"), ("calls", "vlm_calls"),
-            ("tokens", "tokens"), ("cost", "cost_usd"), ("wall", "wall_time_s"), ("steps_success", "steps_success"))
+_COLUMNS = (
+    ("tlp", "tlp"),
+    ("tlps", "tlps"),
+    ("pe", "pe"),
+    ("oe", "oe_deg"),
+    ("calls", "vlm_calls"),
+    ("tokens", "tokens"),
+    ("cost", "cost_usd"),
+    ("wall", "wall_time_s"),
+    ("steps_success", "steps_success"),
+)
 
 
 def _method_rank(method: str) -> tuple[int, str]:
@@ -72,9 +81,18 @@ def report_rows(lines: list[ResultsLine]) -> list[dict[str, Any]]:
         robot, vlm, mode, scene, method = g.key
         lo, hi = g.interval
         row: dict[str, Any] = {
-            "robot": robot, "vlm": vlm, "mode": mode, "scene": scene, "method": method, "n": g.n,
-            "successes": g.successes, "sr": g.rate, "sr_lo": lo, "sr_hi": hi,
-            "osr": g.osr, "osr_count": g.oracle_hits,
+            "robot": robot,
+            "vlm": vlm,
+            "mode": mode,
+            "scene": scene,
+            "method": method,
+            "n": g.n,
+            "successes": g.successes,
+            "sr": g.rate,
+            "sr_lo": lo,
+            "sr_hi": hi,
+            "osr": g.osr,
+            "osr_count": g.oracle_hits,
         }
         for column, statistic in _COLUMNS:
             row[column], row[f"{column}_sd"] = g.stats[statistic]
@@ -84,6 +102,11 @@ def report_rows(lines: list[ResultsLine]) -> list[dict[str, Any]]:
         rows.append(row)
     rows.sort(key=lambda r: (r["robot"], r["vlm"], r["mode"], r["scene"], _method_rank(r["method"])))
     return rows
+
+
+def _paper_count(count: int | None) -> str:
+    """`` (paper: N)`` after our count, when the paper gives one."""
+    return "" if count is None else f" (paper: {count:d})"
 
 
 def _num(value: float | None, digits: int = 2) -> str:
@@ -102,24 +125,28 @@ def _groups(rows: list[dict[str, Any]]) -> dict[tuple[str, str, str], list[dict[
 
 
 def _markdown(rows: list[dict[str, Any]], *, source: str) -> str:
-    out = [f"# Sweep summary\n\nFrom `{source}`. SR with its Wilson 95 % interval; TLP, TLPS, PE in metres, "
-           "OE in degrees (mean ± sd); OSR as count/episodes. Numbers in brackets labelled *paper* are the "
-           "paper's (Table I: UR5, ten trials; Exp2: Panda, five trials).\n"]
+    out = [
+        f"# Sweep summary\n\nFrom `{source}`. SR with its Wilson 95 % interval; TLP, TLPS, PE in metres, "
+        "OE in degrees (mean ± sd); OSR as count/episodes. Numbers in brackets labelled *paper* are the "
+        "paper's (Table I: UR5, ten trials; Exp2: Panda, five trials).\n"
+    ]
     for (robot, vlm, mode), group in _groups(rows).items():
         scenes = sorted({r["scene"] for r in group})
         out.append(f"## {robot}, VLM `{vlm}`, {mode}\n")
         for scene in scenes:
             cell_rows = [r for r in group if r["scene"] == scene]
             out.append(f"### {scene}\n")
-            out.append("| method | n | SR [95% CI] | TLP, TLPS (m) | PE (m), OE (deg) | OSR | calls | tokens | "
-                       "cost ($) | wall (s) |")
+            out.append(
+                "| method | n | SR [95% CI] | TLP, TLPS (m) | PE (m), OE (deg) | OSR | calls | tokens | "
+                "cost ($) | wall (s) |"
+            )
             out.append("|---|---|---|---|---|---|---|---|---|---|")
             for r in cell_rows:
                 out.append(
                     f"| {r['method']} | {r['n']} | {r['sr']:.2f} [{r['sr_lo']:.2f}, {r['sr_hi']:.2f}]"
                     f"{_paper(r['paper_sr'])} | {_num(r['tlp'])} ± {_num(r['tlp_sd'])}, {_num(r['tlps'])}"
                     f"{_paper(r['paper_tlp'])} | {_num(r['pe'])}, {_num(r['oe'], 1)}{_paper(r['paper_pe'])} | "
-                    f"{r['osr_count']}/{r['n']}{'' if r['paper_osr_count'] is None else ' (paper: %d)' % r['paper_osr_count']} | "
+                    f"{r['osr_count']}/{r['n']}{_paper_count(r['paper_osr_count'])} | "
                     f"{_num(r['calls'], 1)} | {_num(r['tokens'], 0)} | {_num(r['cost'], 4)} | {_num(r['wall'], 1)} |"
                 )
             out.append("")
@@ -135,8 +162,11 @@ def _latex(rows: list[dict[str, Any]]) -> str:
         cols = "|l|" + "c|c|c|c||" * len(scenes)
         out.append(f"% {robot}, {vlm}, {mode}")
         out.append("\\begin{tabular}{" + cols.rstrip("|").rstrip("|") + "|}\n\\hline")
-        out.append("\\textbf{Method} & " + " & ".join(
-            f"\\multicolumn{{4}}{{c|}}{{\\textbf{{{s.replace('_', chr(92) + '_')}}}}}" for s in scenes) + " \\\\ \\hline")
+        out.append(
+            "\\textbf{Method} & "
+            + " & ".join(f"\\multicolumn{{4}}{{c|}}{{\\textbf{{{s.replace('_', chr(92) + '_')}}}}}" for s in scenes)
+            + " \\\\ \\hline"
+        )
         out.append(" & " + " & ".join(["SR & TLP, TLPS & PE, OE & OSR"] * len(scenes)) + " \\\\ \\hline")
         for m in methods:
             cells = []
@@ -145,8 +175,10 @@ def _latex(rows: list[dict[str, Any]]) -> str:
                 if r is None:
                     cells.append(" & & & ")
                     continue
-                cells.append(f"{r['sr']:.2f} & \\{{{_num(r['tlp'])}, {_num(r['tlps'])}\\}} & "
-                             f"\\{{{_num(r['pe'])}, {_num(r['oe'], 1)}\\}} & {r['osr_count']}")
+                cells.append(
+                    f"{r['sr']:.2f} & \\{{{_num(r['tlp'])}, {_num(r['tlps'])}\\}} & "
+                    f"\\{{{_num(r['pe'])}, {_num(r['oe'], 1)}\\}} & {r['osr_count']}"
+                )
             out.append(f"{m} & " + " & ".join(cells) + " \\\\ \\hline")
         out.append("\\end{tabular}\n")
     return "\n".join(out).replace("–", "--")
@@ -165,9 +197,11 @@ def _plots(rows: list[dict[str, Any]], out: Path) -> list[Path]:
         by = {(r["method"], r["scene"]): r for r in group}
         tag = f"{robot}_{vlm}_{mode}".replace(":", "-").replace("/", "-")
         width = 0.8 / max(1, len(scenes))
-        for metric, label, fname in (("sr", "success rate (Wilson 95% CI)", "sr"),
-                                     ("tlp", "camera path length TLP (m, mean ± sd)", "tlp"),
-                                     ("steps_success", "iterations to success (mean ± sd)", "steps")):
+        for metric, label, fname in (
+            ("sr", "success rate (Wilson 95% CI)", "sr"),
+            ("tlp", "camera path length TLP (m, mean ± sd)", "tlp"),
+            ("steps_success", "iterations to success (mean ± sd)", "steps"),
+        ):
             fig, ax = plt.subplots(figsize=(max(6, 0.9 * len(methods) * max(1, len(scenes)) / 1.5), 3.6))
             for i, scene in enumerate(scenes):
                 xs, ys, err_lo, err_hi, paper_x, paper_y = [], [], [], [], [], []
@@ -190,8 +224,9 @@ def _plots(rows: list[dict[str, Any]], out: Path) -> list[Path]:
                         err_hi.append(sd)
                 ax.bar(xs, ys, width=width * 0.95, yerr=[err_lo, err_hi], capsize=3, label=scene)
                 if paper_x:
-                    ax.scatter(paper_x, paper_y, marker="_", s=200, color="black", zorder=3,
-                               label="paper" if i == 0 else None)
+                    ax.scatter(
+                        paper_x, paper_y, marker="_", s=200, color="black", zorder=3, label="paper" if i == 0 else None
+                    )
             ax.set_xticks(range(len(methods)), methods)
             ax.set_ylabel(label)
             if metric == "sr":

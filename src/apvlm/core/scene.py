@@ -233,9 +233,7 @@ def load_scene(name_or_path: str | Path) -> Scene:
     else:
         path = Path(text).expanduser()
         if not path.is_file():
-            raise SceneError(
-                f"scene {text!r} is neither a packaged scene ({', '.join(packaged)}) nor an existing file"
-            )
+            raise SceneError(f"scene {text!r} is neither a packaged scene ({', '.join(packaged)}) nor an existing file")
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as error:

@@ -50,7 +50,7 @@ class Intrinsics:
     dist: tuple[float, ...] = field(default=(0.0, 0.0, 0.0, 0.0, 0.0))
 
     @classmethod
-    def from_fovy(cls, *, width: int, height: int, fovy_deg: float) -> "Intrinsics":
+    def from_fovy(cls, *, width: int, height: int, fovy_deg: float) -> Intrinsics:
         """Square-pixel intrinsics with vertical field of view ``fovy_deg``, centred as MuJoCo renders."""
         f = 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2.0)
         return cls(width=width, height=height, fx=f, fy=f, cx=(width - 1) / 2.0, cy=(height - 1) / 2.0)

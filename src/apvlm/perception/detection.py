@@ -102,9 +102,7 @@ def detect_markers(
         if int(marker_id) not in known:
             continue
         quad = quad.reshape(4, 2).astype(float)
-        n, rvecs, tvecs, errors = cv2.solvePnPGeneric(
-            object_points, quad, K, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE
-        )
+        n, rvecs, tvecs, errors = cv2.solvePnPGeneric(object_points, quad, K, dist, flags=cv2.SOLVEPNP_IPPE_SQUARE)
         if n == 0:
             continue
         errors = np.asarray(errors, dtype=float).ravel()

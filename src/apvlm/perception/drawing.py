@@ -154,7 +154,7 @@ def draw_grid(
     font_scale = style.font_scale * s
     text_t = max(1, int(round(s)))
     outline = style.outline_color
-    nx, ny, nz = grid.shape
+    _nx, _ny, nz = grid.shape
     pieces = 16 if np.any(intrinsics.distortion) else 1
 
     # Lines, far level first so that near ones stay on top; verticals in each level's colour
@@ -212,7 +212,9 @@ def draw_grid(
             taken.append(box)
             label_boxes[i] = box
             cv2.rectangle(layer, box[:2], (box[2] - 1, box[3] - 1), outline, -1)
-            texts.append((vertex.label, (box[0] + pad, box[3] - pad - base), box, _level_color(style, grid, vertex.index[2])))
+            texts.append(
+                (vertex.label, (box[0] + pad, box[3] - pad - base), box, _level_color(style, grid, vertex.index[2]))
+            )
         # Dark, semi-opaque boxes: the level-coloured text reads on any scene, and the scene
         # stays faintly visible beneath.
         out = cv2.addWeighted(layer, style.label_alpha, out, 1.0 - style.label_alpha, 0.0)
@@ -272,7 +274,7 @@ def _draw_legend(
     x0, y0 = pad, pad
     roi = out[y0 : y0 + height, x0 : x0 + width]
     roi[:] = (0.35 * roi).astype(np.uint8)  # darkened panel: light text reads on any scene
-    for k, ((text, color), ((_, th), base)) in enumerate(zip(rows, sizes)):
+    for k, ((text, color), ((_, th), _base)) in enumerate(zip(rows, sizes)):
         top = y0 + pad + k * line_h
         sw = line_h - pad
         cv2.rectangle(out, (x0 + pad, top), (x0 + pad + sw, top + sw), color, -1)

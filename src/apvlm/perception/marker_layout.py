@@ -207,8 +207,10 @@ def layout_from_dict(raw: object, *, source: str = "<layout>") -> MarkerLayout:
 
 
 def _vector3(value: object, fail: Callable[[str, str], MarkerLayoutError], field_name: str) -> np.ndarray:
-    finite = isinstance(value, (list, tuple)) and len(value) == 3 and all(
-        isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value
+    finite = (
+        isinstance(value, (list, tuple))
+        and len(value) == 3
+        and all(isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) for v in value)
     )
     if not finite:
         raise fail(field_name, f"expected three finite numbers, got {value!r}")

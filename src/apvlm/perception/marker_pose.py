@@ -138,8 +138,13 @@ def estimate_camera_pose(
     for _ in range(4):
         if prior_T_cam_base is not None and prior_sigma is not None:
             T_cam_base = _refine_with_prior(
-                T_cam_base, inliers, corners_base, intrinsics,
-                prior=prior_T_cam_base, sigma_m=prior_sigma[0], sigma_rad=np.deg2rad(prior_sigma[1]),
+                T_cam_base,
+                inliers,
+                corners_base,
+                intrinsics,
+                prior=prior_T_cam_base,
+                sigma_m=prior_sigma[0],
+                sigma_rad=np.deg2rad(prior_sigma[1]),
                 sigma_px=corner_sigma_px,
             )
         else:
@@ -148,9 +153,7 @@ def estimate_camera_pose(
         if {d.id for d in tight} == {d.id for d in inliers} or not tight:
             break
         inliers = tight
-    residuals = np.concatenate(
-        [_project(corners_base[d.id], T_cam_base, intrinsics) - d.corners_px for d in inliers]
-    )
+    residuals = np.concatenate([_project(corners_base[d.id], T_cam_base, intrinsics) - d.corners_px for d in inliers])
     inlier_ids = tuple(sorted(d.id for d in inliers))
     return CameraPoseEstimate(
         T_cam_base=T_cam_base,

@@ -124,7 +124,11 @@ class EnhancedObserver:
         if self._last_T_cam_base is not None and T_base_cam is not None and self._last_T_base_cam_kin is not None:
             # The hand-eye correction T_camtrue_camkin is constant, so carry it to the new pose.
             correction = self._last_T_cam_base @ self._last_T_base_cam_kin
-            return correction @ invert_transform(T_base_cam), "fallback", "last marker estimate moved with the kinematics"
+            return (
+                correction @ invert_transform(T_base_cam),
+                "fallback",
+                "last marker estimate moved with the kinematics",
+            )
         if T_base_cam is not None:
             return invert_transform(T_base_cam), "kinematics", "forward kinematics (no earlier marker estimate)"
         if self._last_T_cam_base is not None:

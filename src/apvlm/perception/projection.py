@@ -7,6 +7,7 @@ are split into pieces when the lens has distortion, so that they bend as the len
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import cv2
@@ -161,7 +162,7 @@ def line_segments_px(
     uv = project_camera_points(points, intrinsics)
     lo, hi = (-0.5, -0.5), (intrinsics.width - 0.5, intrinsics.height - 0.5)
     out = []
-    for p, q in zip(uv[:-1], uv[1:]):
+    for p, q in itertools.pairwise(uv):
         if np.isnan(p).any() or np.isnan(q).any():
             continue
         segment = _clip_segment_rect(p, q, lo, hi)

@@ -307,8 +307,14 @@ def without_timing(record: Any) -> Any:
 def git_revision() -> str | None:
     """The source tree's git revision, when apvlm runs from a checkout."""
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                             text=True, timeout=5, check=False)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     return out.stdout.strip() or None
@@ -332,13 +338,21 @@ def _step_record(step: Step, out: Path) -> StepRecord:
         view=view,
         overlay=overlay,
         overlay_source=step.overlay_source,
-        analysis=None if a is None else AnalysisRecord(reasoning=a.reasoning, answerable=a.answerable, answer=a.answer,
-                                                      confidence=a.confidence),
+        analysis=None
+        if a is None
+        else AnalysisRecord(reasoning=a.reasoning, answerable=a.answerable, answer=a.answer, confidence=a.confidence),
         calls=tuple(step.calls),
         attempts=tuple(step.attempts),
-        action=None if action is None else ActionRecord(
-            description=action.describe(), vertex=action.vertex, grid_coords=(gx, gy, gz),
-            position=(px, py, pz), rot_x_deg=action.rot_x_deg, rot_y_deg=action.rot_y_deg),
+        action=None
+        if action is None
+        else ActionRecord(
+            description=action.describe(),
+            vertex=action.vertex,
+            grid_coords=(gx, gy, gz),
+            position=(px, py, pz),
+            rot_x_deg=action.rot_x_deg,
+            rot_y_deg=action.rot_y_deg,
+        ),
         motion=None if step.motion is None else MotionRecord(**step.motion),
         outcome=step.outcome,
     )
@@ -358,10 +372,17 @@ def _space_and_formats(episode: Episode) -> tuple[ActionSpaceRecord | None, dict
     if space.moves and episode.grid is not None:
         policy, one_call = reply_models(space, episode.grid)
         formats.update(policy=reply_format_text(policy), one_call=reply_format_text(one_call))
-    facts = ActionSpaceRecord(name=space.name, grid=space.grid, target=space.target, rotations=tuple(space.rotations),
-                              labels=space.labels, home_image=space.home_image, rotation_deg=space.rotation_deg,
-                              plane_camera_height=space.plane_camera_height,
-                              min_camera_height=space.min_camera_height)
+    facts = ActionSpaceRecord(
+        name=space.name,
+        grid=space.grid,
+        target=space.target,
+        rotations=tuple(space.rotations),
+        labels=space.labels,
+        home_image=space.home_image,
+        rotation_deg=space.rotation_deg,
+        plane_camera_height=space.plane_camera_height,
+        min_camera_height=space.min_camera_height,
+    )
     return facts, formats
 
 
@@ -369,12 +390,14 @@ def _camera(episode: Episode) -> CameraRecord | None:
     if not episode.steps:
         return None
     k = episode.steps[0].observation.intrinsics
-    return CameraRecord(width=k.width, height=k.height, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy,
-                        dist=tuple(float(c) for c in k.dist))
+    return CameraRecord(
+        width=k.width, height=k.height, fx=k.fx, fy=k.fy, cx=k.cx, cy=k.cy, dist=tuple(float(c) for c in k.dist)
+    )
 
 
-def episode_record(episode: Episode, *, steps: tuple[StepRecord, ...], meta: dict[str, Any],
-                   world: Any = None) -> EpisodeRecord:
+def episode_record(
+    episode: Episode, *, steps: tuple[StepRecord, ...], meta: dict[str, Any], world: Any = None
+) -> EpisodeRecord:
     """The record of a finished episode (its step records already made, images written)."""
     space, formats = _space_and_formats(episode)
     c = episode.config
@@ -384,8 +407,12 @@ def episode_record(episode: Episode, *, steps: tuple[StepRecord, ...], meta: dic
         **meta,
         action_space=episode.method,
         mode=c.mode,
-        config=RunConfigRecord(max_iterations=c.max_iterations, confidence_threshold=c.confidence_threshold,
-                               max_reasks=c.max_reasks, on_refused=c.on_refused),
+        config=RunConfigRecord(
+            max_iterations=c.max_iterations,
+            confidence_threshold=c.confidence_threshold,
+            max_reasks=c.max_reasks,
+            on_refused=c.on_refused,
+        ),
         query=episode.query,
         success=episode.success,
         answer=episode.answer,

@@ -51,12 +51,18 @@ class GridRecord(BaseModel):
         spec = grid.spec
         nx, ny, nz = (int(n) for n in grid.shape)
         sx, sy = (float(s) for s in spec.size_xy)
-        return cls(kind=spec.kind, shape=(nx, ny, nz), size_xy=(sx, sy),
-                   spacing_xy=float(spec.spacing_xy), heights=tuple(float(h) for h in spec.heights),
-                   offset=vec3(spec.offset), anchor=Pose.from_matrix(grid.T_base_marker),
-                   labels=tuple(v.label for v in grid.vertices),
-                   positions=tuple(vec3(p) for p in grid.positions_base),
-                   edges=tuple((int(a), int(b)) for a, b in grid.edges()))
+        return cls(
+            kind=spec.kind,
+            shape=(nx, ny, nz),
+            size_xy=(sx, sy),
+            spacing_xy=float(spec.spacing_xy),
+            heights=tuple(float(h) for h in spec.heights),
+            offset=vec3(spec.offset),
+            anchor=Pose.from_matrix(grid.T_base_marker),
+            labels=tuple(v.label for v in grid.vertices),
+            positions=tuple(vec3(p) for p in grid.positions_base),
+            edges=tuple((int(a), int(b)) for a, b in grid.edges()),
+        )
 
     def positions_array(self) -> np.ndarray:
         """(V, 3) vertex positions [m], base frame."""

@@ -43,8 +43,9 @@ class ResultsLine(EpisodeSummary):
     n_steps: int
 
     @classmethod
-    def from_record(cls, record: EpisodeRecord, *, key: str, method: str, job: dict[str, Any],
-                    episode_dir: str) -> ResultsLine:
+    def from_record(
+        cls, record: EpisodeRecord, *, key: str, method: str, job: dict[str, Any], episode_dir: str
+    ) -> ResultsLine:
         """The results line of an episode record."""
         summary = {name: getattr(record, name) for name in EpisodeSummary.model_fields}
         return cls(**summary, key=key, method=method, job=job, episode_dir=episode_dir, n_steps=len(record.steps))
@@ -128,5 +129,3 @@ class ResultsFile:
     def append(self, line: ResultsLine) -> None:
         """Append one line, durably."""
         append_line(self.path, line.to_line())
-
-

@@ -112,12 +112,24 @@ def _objects(placement: Any) -> tuple[ObjectRecord, ...]:
         rgba = vec4(placed.spec.rgba or placed.shape.rgba)
         T_obj = placed.T_base_obj
         parts = tuple(
-            PartRecord(type=part.type, size=tuple(round(float(v), 6) for v in part.size), rgba=vec4(part.rgba or rgba),
-                       pose=Pose.from_matrix(T_obj @ make_transform(np.asarray(part.R), part.pos)))
+            PartRecord(
+                type=part.type,
+                size=tuple(round(float(v), 6) for v in part.size),
+                rgba=vec4(part.rgba or rgba),
+                pose=Pose.from_matrix(T_obj @ make_transform(np.asarray(part.R), part.pos)),
+            )
             for part in placed.shape.parts
         )
-        out.append(ObjectRecord(name=placed.spec.name, kind=placed.spec.kind, target=bool(placed.spec.target),
-                                rgba=rgba, pose=Pose.from_matrix(T_obj), parts=parts))
+        out.append(
+            ObjectRecord(
+                name=placed.spec.name,
+                kind=placed.spec.kind,
+                target=bool(placed.spec.target),
+                rgba=rgba,
+                pose=Pose.from_matrix(T_obj),
+                parts=parts,
+            )
+        )
     return tuple(out)
 
 
@@ -135,7 +147,16 @@ def scene_record(world: Any) -> SceneRecord:
     # Only a simulated world knows where the objects are (its ground truth); a real one records markers only.
     placement = getattr(world, "placement", None)
     objects = _objects(placement) if placement is not None else ()
-    table = BoxRecord(centre=vec3(TABLE.centre), half_size=vec3(TABLE.half_size), rgba=vec4(TABLE.rgba)) \
-        if placement is not None else None
-    return SceneRecord(markers=markers, marker_size=float(layout.size), card_size=round(float(card_size(layout)), 6),
-                       reference_id=layout.reference_id, objects=objects, table=table)
+    table = (
+        BoxRecord(centre=vec3(TABLE.centre), half_size=vec3(TABLE.half_size), rgba=vec4(TABLE.rgba))
+        if placement is not None
+        else None
+    )
+    return SceneRecord(
+        markers=markers,
+        marker_size=float(layout.size),
+        card_size=round(float(card_size(layout)), 6),
+        reference_id=layout.reference_id,
+        objects=objects,
+        table=table,
+    )

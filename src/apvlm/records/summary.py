@@ -20,8 +20,18 @@ from apvlm.records.results import ResultsLine
 
 __all__ = ["GroupSummary", "STATISTICS", "summarise"]
 
-STATISTICS = ("tlp", "tlps", "pe", "oe_deg", "iterations", "vlm_calls", "tokens", "cost_usd", "wall_time_s",
-              "steps_success")
+STATISTICS = (
+    "tlp",
+    "tlps",
+    "pe",
+    "oe_deg",
+    "iterations",
+    "vlm_calls",
+    "tokens",
+    "cost_usd",
+    "wall_time_s",
+    "steps_success",
+)
 
 
 @dataclass(frozen=True)

@@ -38,10 +38,13 @@ def validate_record(model: type[M], data: Any, *, source: str) -> M:
         raise RecordError(f"{source}: not a record (a JSON object), but {type(data).__name__}")
     found = data.get("schema_version")
     if found != SCHEMA_VERSION:
-        written = ("none, so version 1 (written by an apvlm from before versioned records)" if found is None
-                   else repr(found))
-        raise RecordVersionError(f"{source}: record schema version {written}; this apvlm reads version "
-                                 f"{SCHEMA_VERSION}: rerun the episode or sweep, or read it with the apvlm that wrote it")
+        written = (
+            "none, so version 1 (written by an apvlm from before versioned records)" if found is None else repr(found)
+        )
+        raise RecordVersionError(
+            f"{source}: record schema version {written}; this apvlm reads version "
+            f"{SCHEMA_VERSION}: rerun the episode or sweep, or read it with the apvlm that wrote it"
+        )
     try:
         return model.model_validate(data)
     except ValidationError as error:

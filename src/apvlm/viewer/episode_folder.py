@@ -65,14 +65,14 @@ def rebuild_prompt(call: CallRecord, *, reply_formats: dict[str, str]) -> Prompt
     name = call.prompt_name
     try:
         prompt = load_prompt(name)
-    except Exception as exc:  # noqa: BLE001 - e.g. a prompt file given on the command line
+    except Exception as exc:
         return PromptText("", f"prompt {name!r} is not a packaged template ({exc})")
     values = dict(call.variables)
     if "reply_format" in prompt.variables and "reply_format" not in values:
         values["reply_format"] = reply_formats.get(name, "[reply format: the reply model's JSON schema]")
     try:
         text = prompt.render(values)
-    except Exception as exc:  # noqa: BLE001 - a template that changed its variables since the run
+    except Exception as exc:
         return PromptText("", f"cannot rebuild prompt {name!r}: {exc}")
     if call.prompt_hash != prompt.sha256:
         return PromptText(text, f"the packaged template {name!r} has changed since this run; this is today's text")

@@ -50,7 +50,8 @@ svg.plot .goaltext { font-size: 11px; fill: #1a9641; font-weight: 600; } svg.plo
 .strip { display: flex; gap: 6px; overflow-x: auto; padding: 6px 0; position: sticky; top: 0; background: var(--bg); z-index: 2; }
 .strip a { text-decoration: none; color: var(--ink); font-size: 12px; text-align: center; border: 2px solid transparent;
            border-radius: 6px; padding: 2px; }
-.strip a:hover { border-color: var(--accent); } .strip img { display: block; width: 96px; height: 72px; object-fit: cover; border-radius: 4px; }
+.strip a:hover { border-color: var(--accent); }
+.strip img { display: block; width: 96px; height: 72px; object-fit: cover; border-radius: 4px; }
 .images { display: flex; flex-wrap: wrap; gap: 12px; } .images figure { margin: 0; flex: 1 1 380px; max-width: 600px; }
 .images img { width: 100%; height: auto; border-radius: 4px; border: 1px solid var(--line); background: #ddd; }
 .missing { padding: 40px; text-align: center; color: var(--bad); border: 1px dashed var(--bad); border-radius: 4px; }
@@ -119,10 +120,9 @@ def thumbnail_src(path: Path, *, embed: bool, relative_to: Path, width_px: int =
 def page_html(*, title: str, body: str, script: str = "") -> str:
     """A whole page: the shell, the shared style and status script, ``body`` and an extra ``script``."""
     return (
-        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-        "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
         f"<title>{esc(title)}</title><style>{_CSS}</style></head>\n<body><main>\n{body}\n"
-        "<div id=\"apvlm-status\" hidden></div>\n</main>\n"
+        '<div id="apvlm-status" hidden></div>\n</main>\n'
         f"<script>{script}\n{_STATUS_JS}</script>\n</body></html>\n"
     )
-

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import html
 from dataclasses import dataclass
+
 import numpy as np
 
 from apvlm.records.episode import EpisodeRecord
@@ -71,8 +72,10 @@ def plot_data(record: EpisodeRecord, layout: SceneLayout) -> PathPlotData:
     marks = []
     for step in record.steps:
         answerable = step.analysis.answerable if step.analysis is not None else None
-        title = (f"step {step.index}: camera at {np.round(step.camera.position, 3).tolist()} m; "
-                 f"{step.outcome}; answerable={answerable}")
+        title = (
+            f"step {step.index}: camera at {np.round(step.camera.position, 3).tolist()} m; "
+            f"{step.outcome}; answerable={answerable}"
+        )
         marks.append(_mark(str(step.index), step.camera, title))
     goal = None
     if record.goal is not None:
@@ -121,17 +124,27 @@ def _ticks(frame: _Frame, axes: tuple[int, int]) -> list[str]:
             if k == 0:
                 out.append(f'<line x1="{x:.1f}" y1="{frame.top}" x2="{x:.1f}" y2="{y:.1f}" class="gl"/>')
                 if strong:
-                    out.append(f'<text x="{x:.1f}" y="{y + 14:.1f}" class="tick" text-anchor="middle">{round(v, 1) + 0.0:.1f}</text>')
+                    out.append(
+                        f'<text x="{x:.1f}" y="{y + 14:.1f}" class="tick" text-anchor="middle">{round(v, 1) + 0.0:.1f}</text>'
+                    )
             else:
-                out.append(f'<line x1="{frame.left}" y1="{y:.1f}" x2="{frame.width - frame.right}" y2="{y:.1f}" class="gl"/>')
+                out.append(
+                    f'<line x1="{frame.left}" y1="{y:.1f}" x2="{frame.width - frame.right}" y2="{y:.1f}" class="gl"/>'
+                )
                 if strong:
-                    out.append(f'<text x="{x - 4:.1f}" y="{y + 4:.1f}" class="tick" text-anchor="end">{round(v, 1) + 0.0:.1f}</text>')
+                    out.append(
+                        f'<text x="{x - 4:.1f}" y="{y + 4:.1f}" class="tick" text-anchor="end">{round(v, 1) + 0.0:.1f}</text>'
+                    )
     h, v = axes
-    out.append(f'<text x="{frame.left + (frame.width - frame.left - frame.right) / 2:.0f}" y="{frame.height - 6}" '
-               f'class="axis" text-anchor="middle">{_AXIS_NAMES[h]} [m], {_AXIS_HINTS[h]}</text>')
+    out.append(
+        f'<text x="{frame.left + (frame.width - frame.left - frame.right) / 2:.0f}" y="{frame.height - 6}" '
+        f'class="axis" text-anchor="middle">{_AXIS_NAMES[h]} [m], {_AXIS_HINTS[h]}</text>'
+    )
     cy = frame.top + (frame.height - frame.top - frame.bottom) / 2
-    out.append(f'<text x="14" y="{cy:.0f}" class="axis" text-anchor="middle" '
-               f'transform="rotate(-90 14 {cy:.0f})">{_AXIS_NAMES[v]} [m], {_AXIS_HINTS[v]}</text>')
+    out.append(
+        f'<text x="14" y="{cy:.0f}" class="axis" text-anchor="middle" '
+        f'transform="rotate(-90 14 {cy:.0f})">{_AXIS_NAMES[v]} [m], {_AXIS_HINTS[v]}</text>'
+    )
     return out
 
 
@@ -140,20 +153,25 @@ def _rgb(rgba: tuple[float, ...], *, scale: float = 1.0) -> str:
     return f"rgb({r},{g},{b})"
 
 
-def _camera(frame: _Frame, mark: CameraMark, axes: tuple[int, int], *, fill: str, stroke: str, r: float,
-            text_class: str) -> list[str]:
+def _camera(
+    frame: _Frame, mark: CameraMark, axes: tuple[int, int], *, fill: str, stroke: str, r: float, text_class: str
+) -> list[str]:
     p = mark.position_base[list(axes)]
     d = mark.forward_base[list(axes)]
     x, y = frame.px(p)
-    out = [f'<g><title>{html.escape(mark.title)}</title>']
+    out = [f"<g><title>{html.escape(mark.title)}</title>"]
     n = float(np.linalg.norm(d))
     if n > 0.15:  # the optical axis seen edge-on (looking into the plot) draws no arrow
         tip = frame.px(p + d * 0.08 / n * min(1.0, n))
-        out.append(f'<line x1="{x:.1f}" y1="{y:.1f}" x2="{tip[0]:.1f}" y2="{tip[1]:.1f}" stroke="{stroke}" '
-                   f'stroke-width="2" marker-end="url(#arrow-{"goal" if stroke == _GOAL else "cam"})"/>')
+        out.append(
+            f'<line x1="{x:.1f}" y1="{y:.1f}" x2="{tip[0]:.1f}" y2="{tip[1]:.1f}" stroke="{stroke}" '
+            f'stroke-width="2" marker-end="url(#arrow-{"goal" if stroke == _GOAL else "cam"})"/>'
+        )
     out.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="{r}" fill="{fill}" stroke="{stroke}" stroke-width="2"/>')
-    out.append(f'<text x="{x:.1f}" y="{y + 4:.1f}" class="{text_class}" text-anchor="middle">'
-               f'{html.escape(mark.label)}</text></g>')
+    out.append(
+        f'<text x="{x:.1f}" y="{y + 4:.1f}" class="{text_class}" text-anchor="middle">'
+        f"{html.escape(mark.label)}</text></g>"
+    )
     return out
 
 
@@ -172,15 +190,17 @@ def path_plot_svg(data: PathPlotData, *, view: str, max_width_px: int = 560, max
     scale = min((max_width_px - pad[0] - pad[2]) / (hi[0] - lo[0]), (max_height_px - pad[1] - pad[3]) / (hi[1] - lo[1]))
     f = _Frame(lo, hi, scale=scale, pad=pad)
     L = data.layout
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" class="plot" data-view="{view}" width="{f.width}" '
-           f'height="{f.height}" viewBox="0 0 {f.width} {f.height}">',
-           '<defs>'
-           f'<marker id="arrow-cam" viewBox="0 0 10 10" refX="8" refY="5" markerWidth="5" markerHeight="5" orient="auto">'
-           f'<path d="M0,0 L10,5 L0,10 z" fill="{_PATH}"/></marker>'
-           f'<marker id="arrow-goal" viewBox="0 0 10 10" refX="8" refY="5" markerWidth="5" markerHeight="5" orient="auto">'
-           f'<path d="M0,0 L10,5 L0,10 z" fill="{_GOAL}"/></marker></defs>',
-           f'<rect x="{f.left}" y="{f.top}" width="{f.width - f.left - f.right}" height="{f.height - f.top - f.bottom}" '
-           'fill="#f4f6f8"/>']
+    out = [
+        f'<svg xmlns="http://www.w3.org/2000/svg" class="plot" data-view="{view}" width="{f.width}" '
+        f'height="{f.height}" viewBox="0 0 {f.width} {f.height}">',
+        "<defs>"
+        f'<marker id="arrow-cam" viewBox="0 0 10 10" refX="8" refY="5" markerWidth="5" markerHeight="5" orient="auto">'
+        f'<path d="M0,0 L10,5 L0,10 z" fill="{_PATH}"/></marker>'
+        f'<marker id="arrow-goal" viewBox="0 0 10 10" refX="8" refY="5" markerWidth="5" markerHeight="5" orient="auto">'
+        f'<path d="M0,0 L10,5 L0,10 z" fill="{_GOAL}"/></marker></defs>',
+        f'<rect x="{f.left}" y="{f.top}" width="{f.width - f.left - f.right}" height="{f.height - f.top - f.bottom}" '
+        'fill="#f4f6f8"/>',
+    ]
     # The table: a top face from above, a slab from the side.
     if L.table is not None:
         c, h = np.asarray(L.table.centre), np.asarray(L.table.half_size)
@@ -190,20 +210,25 @@ def path_plot_svg(data: PathPlotData, *, view: str, max_width_px: int = 560, max
         else:
             table = np.array([[y0, z0], [y1, z0], [y1, z1], [y0, z1]])
         table = np.clip(table, lo, hi)
-        out.append(f'<polygon points="{f.pts(table)}" fill="#e9dcc5" stroke="#c9b48f"><title>table top (z = 0)'
-                   '</title></polygon>')
+        out.append(
+            f'<polygon points="{f.pts(table)}" fill="#e9dcc5" stroke="#c9b48f"><title>table top (z = 0)'
+            "</title></polygon>"
+        )
     out += _ticks(f, axes)
     if len(L.grid_vertices_base):
         g = L.grid_vertices_base[:, list(axes)]
-        out.append('<g class="grid"><title>the action space\'s grid'
-                   + (' (all levels drawn on top of each other)' if view == "top" else '') + '</title>')
+        out.append(
+            '<g class="grid"><title>the action space\'s grid'
+            + (" (all levels drawn on top of each other)" if view == "top" else "")
+            + "</title>"
+        )
         for a, b in L.grid_edges:
             (x1, y1), (x2, y2) = f.px(g[a]), f.px(g[b])
             out.append(f'<line x1="{x1:.1f}" y1="{y1:.1f}" x2="{x2:.1f}" y2="{y2:.1f}"/>')
         for p in np.unique(np.round(g, 6), axis=0):
             x, y = f.px(p)
             out.append(f'<circle cx="{x:.1f}" cy="{y:.1f}" r="2"/>')
-        out.append('</g>')
+        out.append("</g>")
     if view == "top":
         s = L.marker_size / 2
         for c in L.markers_base:
@@ -212,26 +237,34 @@ def path_plot_svg(data: PathPlotData, *, view: str, max_width_px: int = 560, max
     for o in sorted(L.objects, key=lambda o: o.target):  # the target last, on top
         hull = o.hull(axes)
         label = o.name + (" (target)" if o.target else "")
-        out.append(f'<polygon points="{f.pts(hull)}" fill="{_rgb(o.rgba)}" fill-opacity="0.85" '
-                   f'stroke="{_rgb(o.rgba, scale=0.6)}"><title>{html.escape(label)}</title></polygon>')
+        out.append(
+            f'<polygon points="{f.pts(hull)}" fill="{_rgb(o.rgba)}" fill-opacity="0.85" '
+            f'stroke="{_rgb(o.rgba, scale=0.6)}"><title>{html.escape(label)}</title></polygon>'
+        )
     for o in L.objects:
         if not o.target:
             top = o.hull(axes)
             x, y = f.px(np.array([top[:, 0].max(), top[:, 1].max()]))
             out.append(f'<text x="{x + 3:.1f}" y="{y:.1f}" class="objlabel">{html.escape(o.name)}</text>')
     base = f.px(np.zeros(2))
-    out.append(f'<g><title>robot base (origin of the base frame)</title><circle cx="{base[0]:.1f}" cy="{base[1]:.1f}" '
-               f'r="{0.05 * scale:.1f}" fill="#9aa0a6"/><text x="{base[0]:.1f}" y="{base[1] + 0.05 * scale + 12:.1f}" '
-               'class="objlabel" text-anchor="middle">robot</text></g>')
+    out.append(
+        f'<g><title>robot base (origin of the base frame)</title><circle cx="{base[0]:.1f}" cy="{base[1]:.1f}" '
+        f'r="{0.05 * scale:.1f}" fill="#9aa0a6"/><text x="{base[0]:.1f}" y="{base[1] + 0.05 * scale + 12:.1f}" '
+        'class="objlabel" text-anchor="middle">robot</text></g>'
+    )
     if len(data.trajectory_base) > 1:
-        out.append(f'<polyline points="{f.pts(data.trajectory_base[:, list(axes)])}" fill="none" stroke="{_PATH}" '
-                   'stroke-width="2.5" stroke-linejoin="round" opacity="0.85"><title>camera path</title></polyline>')
+        out.append(
+            f'<polyline points="{f.pts(data.trajectory_base[:, list(axes)])}" fill="none" stroke="{_PATH}" '
+            'stroke-width="2.5" stroke-linejoin="round" opacity="0.85"><title>camera path</title></polyline>'
+        )
     if data.goal is not None:
         out += _camera(f, data.goal, axes, fill="#fff", stroke=_GOAL, r=7, text_class="goallabel")
         gx, gy = f.px(data.goal.position_base[list(axes)])
         right = gx > f.width - 90  # keep the label inside the drawing
-        out.append(f'<text x="{gx + (-10 if right else 10):.1f}" y="{gy - 10:.1f}" class="goaltext" '
-                   f'text-anchor="{"end" if right else "start"}">goal view</text>')
+        out.append(
+            f'<text x="{gx + (-10 if right else 10):.1f}" y="{gy - 10:.1f}" class="goaltext" '
+            f'text-anchor="{"end" if right else "start"}">goal view</text>'
+        )
     last = len(data.steps) - 1
     for k, mark in enumerate(data.steps):
         fill = "#fff"
@@ -241,5 +274,5 @@ def path_plot_svg(data: PathPlotData, *, view: str, max_width_px: int = 560, max
     if data.steps:
         hx, hy = f.px(data.steps[0].position_base[list(axes)])
         out.append(f'<text x="{hx + 12:.1f}" y="{hy - 10:.1f}" class="hometext">home</text>')
-    out.append('</svg>')
+    out.append("</svg>")
     return "\n".join(out)

@@ -56,44 +56,85 @@ def _log_scene(rr: Any, rec: Any, layout: SceneRecord) -> int:
     """Log the table, marker cards and objects; returns the number of shapes logged."""
     count = 0
     if layout.table is not None:
-        rec.log("world/scene/table", rr.Boxes3D(centers=[layout.table.centre], half_sizes=[layout.table.half_size],
-                                                colors=[_colour(layout.table.rgba)], fill_mode="solid"), static=True)
+        rec.log(
+            "world/scene/table",
+            rr.Boxes3D(
+                centers=[layout.table.centre],
+                half_sizes=[layout.table.half_size],
+                colors=[_colour(layout.table.rgba)],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
         count += 1
     half = 0.5 * layout.card_size
     for marker in layout.markers:
-        rec.log(f"world/scene/markers/marker_{marker.id}",
-                rr.Boxes3D(centers=[marker.pose.position], half_sizes=[[half, half, 0.0005]],
-                           quaternions=[_quat(rr, marker.pose.quat_wxyz)], colors=[[20, 20, 20, 255]],
-                           fill_mode="solid"), static=True)
+        rec.log(
+            f"world/scene/markers/marker_{marker.id}",
+            rr.Boxes3D(
+                centers=[marker.pose.position],
+                half_sizes=[[half, half, 0.0005]],
+                quaternions=[_quat(rr, marker.pose.quat_wxyz)],
+                colors=[[20, 20, 20, 255]],
+                fill_mode="solid",
+            ),
+            static=True,
+        )
         count += 1
     for obj in layout.objects:
         for k, part in enumerate(obj.parts):
             pos, quat, colour = [part.pose.position], [_quat(rr, part.pose.quat_wxyz)], [_colour(part.rgba)]
             size = part.size
             if part.type == "box":
-                archetype = rr.Boxes3D(centers=pos, half_sizes=[size[:3]], quaternions=quat, colors=colour,
-                                       fill_mode="solid")
+                archetype = rr.Boxes3D(
+                    centers=pos, half_sizes=[size[:3]], quaternions=quat, colors=colour, fill_mode="solid"
+                )
             elif part.type == "cylinder":
-                archetype = rr.Cylinders3D(centers=pos, radii=[size[0]], lengths=[2 * size[1]], quaternions=quat,
-                                           colors=colour, fill_mode="solid")
+                archetype = rr.Cylinders3D(
+                    centers=pos,
+                    radii=[size[0]],
+                    lengths=[2 * size[1]],
+                    quaternions=quat,
+                    colors=colour,
+                    fill_mode="solid",
+                )
             elif part.type == "capsule":
-                archetype = rr.Capsules3D(translations=pos, radii=[size[0]], lengths=[2 * size[1]], quaternions=quat,
-                                          colors=colour)
+                archetype = rr.Capsules3D(
+                    translations=pos, radii=[size[0]], lengths=[2 * size[1]], quaternions=quat, colors=colour
+                )
             else:  # sphere or ellipsoid
                 radii = [size[0]] * 3 if part.type == "sphere" else size[:3]
-                archetype = rr.Ellipsoids3D(centers=pos, half_sizes=[radii], quaternions=quat, colors=colour,
-                                            fill_mode="solid")
+                archetype = rr.Ellipsoids3D(
+                    centers=pos, half_sizes=[radii], quaternions=quat, colors=colour, fill_mode="solid"
+                )
             rec.log(f"world/scene/obj_{obj.name.replace('/', '_')}/{k}", archetype, static=True)
             count += 1
     return count
 
 
-def _log_camera(rr: Any, rec: Any, path: str, pose: Pose, camera: CameraRecord, *, static: bool,
-                image: Path | None = None, colour: list[int] | None = None) -> None:
+def _log_camera(
+    rr: Any,
+    rec: Any,
+    path: str,
+    pose: Pose,
+    camera: CameraRecord,
+    *,
+    static: bool,
+    image: Path | None = None,
+    colour: list[int] | None = None,
+) -> None:
     rec.log(path, rr.Transform3D(translation=pose.position, quaternion=_quat(rr, pose.quat_wxyz)), static=static)
-    rec.log(path, rr.Pinhole(image_from_camera=camera.K(), resolution=[camera.width, camera.height],
-                             camera_xyz=rr.ViewCoordinates.RDF, image_plane_distance=0.08,
-                             color=colour), static=static)
+    rec.log(
+        path,
+        rr.Pinhole(
+            image_from_camera=camera.K(),
+            resolution=[camera.width, camera.height],
+            camera_xyz=rr.ViewCoordinates.RDF,
+            image_plane_distance=0.08,
+            color=colour,
+        ),
+        static=static,
+    )
     if image is not None and image.is_file():
         rec.log(f"{path}/image", rr.EncodedImage(path=image), static=static)
 
@@ -101,12 +142,18 @@ def _log_camera(rr: Any, rec: Any, path: str, pose: Pose, camera: CameraRecord, 
 def _notes(step: StepRecord) -> str:
     a = step.analysis
     lines = [f"## Step {step.index}: {step.outcome}", ""]
-    lines.append(f"**Analyzer:** {'answerable, ' + repr(a.answer) if a.answerable else 'not answerable'}"
-                 f" (confidence {a.confidence:.2f}): {a.reasoning}" if a is not None else "**Analyzer:** no verdict")
+    lines.append(
+        f"**Analyzer:** {'answerable, ' + repr(a.answer) if a.answerable else 'not answerable'}"
+        f" (confidence {a.confidence:.2f}): {a.reasoning}"
+        if a is not None
+        else "**Analyzer:** no verdict"
+    )
     action = step.action
     if action is not None:
-        lines.append(f"\n**Policy:** {action.description}, rot_x {action.rot_x_deg} deg, "
-                     f"rot_y {action.rot_y_deg} deg -> {np.round(action.position, 3).tolist()} m")
+        lines.append(
+            f"\n**Policy:** {action.description}, rot_x {action.rot_x_deg} deg, "
+            f"rot_y {action.rot_y_deg} deg -> {np.round(action.position, 3).tolist()} m"
+        )
     for attempt in step.attempts:
         lines.append(f"- {attempt}")
     for call in step.calls:
@@ -114,8 +161,9 @@ def _notes(step: StepRecord) -> str:
     return "\n".join(lines)
 
 
-def write_rerun_recording(episode_dir: str | Path, *, out: str | Path | None = None,
-                          include_scene: bool = True) -> Path:
+def write_rerun_recording(
+    episode_dir: str | Path, *, out: str | Path | None = None, include_scene: bool = True
+) -> Path:
     """Write the episode's rerun recording, ``episode_dir/episode.rrd`` by default; returns its path.
 
     Args:
@@ -149,18 +197,32 @@ def write_rerun_recording(episode_dir: str | Path, *, out: str | Path | None = N
         grid = record.grid
         if grid is not None:
             positions = grid.positions_array()
-            rec.log("world/grid/vertices", rr.Points3D(positions, labels=list(grid.labels), radii=0.004,
-                                                       colors=[[120, 130, 140]]), static=True)
-            rec.log("world/grid/lines", rr.LineStrips3D([positions[list(e)] for e in grid.edges],
-                                                        radii=0.001, colors=[[150, 160, 170]]), static=True)
+            rec.log(
+                "world/grid/vertices",
+                rr.Points3D(positions, labels=list(grid.labels), radii=0.004, colors=[[120, 130, 140]]),
+                static=True,
+            )
+            rec.log(
+                "world/grid/lines",
+                rr.LineStrips3D([positions[list(e)] for e in grid.edges], radii=0.001, colors=[[150, 160, 170]]),
+                static=True,
+            )
         trajectory = record.trajectory_array()
         if len(trajectory) > 1:
-            rec.log("world/trajectory", rr.LineStrips3D([trajectory], radii=0.003, colors=[[31, 111, 209]]),
-                    static=True)
+            rec.log(
+                "world/trajectory", rr.LineStrips3D([trajectory], radii=0.003, colors=[[31, 111, 209]]), static=True
+            )
         if record.steps:
-            rec.log("world/visited", rr.Points3D([s.camera.position for s in record.steps],
-                                                 labels=[f"step {s.index}" for s in record.steps],
-                                                 radii=0.01, colors=[[31, 111, 209]]), static=True)
+            rec.log(
+                "world/visited",
+                rr.Points3D(
+                    [s.camera.position for s in record.steps],
+                    labels=[f"step {s.index}" for s in record.steps],
+                    radii=0.01,
+                    colors=[[31, 111, 209]],
+                ),
+                static=True,
+            )
         if record.goal is not None:
             _log_camera(rr, rec, "world/goal", record.goal, camera, static=True, colour=[26, 150, 65])
         for step in record.steps:

@@ -18,9 +18,13 @@ from apvlm.records.scene import BoxRecord, PartRecord
 
 __all__ = ["ObjectOutline", "SceneLayout", "scene_layout"]
 
-_UNIT_SPHERE = np.array([[np.cos(a) * np.cos(b), np.sin(a) * np.cos(b), np.sin(b)]
-                         for a in np.linspace(0, 2 * np.pi, 16, endpoint=False)
-                         for b in np.linspace(-np.pi / 2, np.pi / 2, 7)])
+_UNIT_SPHERE = np.array(
+    [
+        [np.cos(a) * np.cos(b), np.sin(a) * np.cos(b), np.sin(b)]
+        for a in np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        for b in np.linspace(-np.pi / 2, np.pi / 2, 7)
+    ]
+)
 _CIRCLE = np.array([[np.cos(a), np.sin(a)] for a in np.linspace(0, 2 * np.pi, 24, endpoint=False)])
 
 
@@ -97,8 +101,11 @@ def scene_layout(record: EpisodeRecord) -> SceneLayout:
         markers, marker_size, table = np.empty((0, 3)), 0.0, None
         note = "table and objects not drawn: the record has no layout (it was written without its world)"
     else:
-        objects = tuple(ObjectOutline(o.name, np.vstack([_part_points(p) for p in o.parts]), o.rgba, o.target)
-                        for o in layout.objects if o.parts)
+        objects = tuple(
+            ObjectOutline(o.name, np.vstack([_part_points(p) for p in o.parts]), o.rgba, o.target)
+            for o in layout.objects
+            if o.parts
+        )
         markers = np.array([m.pose.position for m in layout.markers], dtype=float).reshape(-1, 3)
         marker_size, table, note = layout.marker_size, layout.table, ""
     if record.grid is None:

@@ -89,20 +89,25 @@ def _num(v: float | None, digits: int = 2) -> str:
 
 def _summary_table(groups: list[GroupSummary], headers: Sequence[str], *, table_id: str) -> str:
     head = "".join(f"<th>{esc(h)}</th>" for h in headers)
-    head += ('<th class="num">n</th><th class="num">correct</th><th class="num">success</th>'
-             '<th>95 % interval (Wilson)</th><th class="num">OSR</th><th class="num">TLP [m]</th>'
-             '<th class="num">PE [m]</th><th class="num">OE [deg]</th><th class="num">iterations</th>'
-             '<th class="num">VLM calls</th><th class="num">cost [USD]</th>')
+    head += (
+        '<th class="num">n</th><th class="num">correct</th><th class="num">success</th>'
+        '<th>95 % interval (Wilson)</th><th class="num">OSR</th><th class="num">TLP [m]</th>'
+        '<th class="num">PE [m]</th><th class="num">OE [deg]</th><th class="num">iterations</th>'
+        '<th class="num">VLM calls</th><th class="num">cost [USD]</th>'
+    )
     rows = []
     for g in groups:
         lo, hi = g.interval
         m = g.mean
-        rows.append("<tr>" + "".join(f"<td>{esc(k)}</td>" for k in g.key)
-                    + f'<td class="num">{g.n}</td><td class="num">{g.successes}</td><td class="num">{_pct(g.rate)}</td>'
-                    f'<td>{_pct(lo)} – {_pct(hi)}</td><td class="num">{_pct(g.osr) if g.n else ""}</td>'
-                    f'<td class="num">{_num(m("tlp"))}</td><td class="num">{_num(m("pe"))}</td>'
-                    f'<td class="num">{_num(m("oe_deg"), 0)}</td><td class="num">{_num(m("iterations"), 1)}</td>'
-                    f'<td class="num">{_num(m("vlm_calls"), 1)}</td><td class="num">{_num(m("cost_usd"), 4)}</td></tr>')
+        rows.append(
+            "<tr>"
+            + "".join(f"<td>{esc(k)}</td>" for k in g.key)
+            + f'<td class="num">{g.n}</td><td class="num">{g.successes}</td><td class="num">{_pct(g.rate)}</td>'
+            f'<td>{_pct(lo)} – {_pct(hi)}</td><td class="num">{_pct(g.osr) if g.n else ""}</td>'
+            f'<td class="num">{_num(m("tlp"))}</td><td class="num">{_num(m("pe"))}</td>'
+            f'<td class="num">{_num(m("oe_deg"), 0)}</td><td class="num">{_num(m("iterations"), 1)}</td>'
+            f'<td class="num">{_num(m("vlm_calls"), 1)}</td><td class="num">{_num(m("cost_usd"), 4)}</td></tr>'
+        )
     return f'<table id="{table_id}"><thead><tr>{head}</tr></thead><tbody>{"".join(rows)}</tbody></table>'
 
 
@@ -113,22 +118,28 @@ def _rate_chart(groups: list[GroupSummary]) -> str:
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{label_w + bar_w + 60}" height="{h}" class="chart">']
     for k in range(0, 11, 2):
         x = label_w + bar_w * k / 10
-        out.append(f'<line x1="{x}" y1="20" x2="{x}" y2="{h - 24}" stroke="#e3e7eb"/>'
-                   f'<text x="{x}" y="{h - 8}" font-size="10" fill="#59636e" text-anchor="middle">{k * 10} %</text>')
+        out.append(
+            f'<line x1="{x}" y1="20" x2="{x}" y2="{h - 24}" stroke="#e3e7eb"/>'
+            f'<text x="{x}" y="{h - 8}" font-size="10" fill="#59636e" text-anchor="middle">{k * 10} %</text>'
+        )
     for i, g in enumerate(groups):
         y = 24 + i * row_h
         lo, hi = g.interval
-        out.append(f'<g><title>{esc(" · ".join(g.key))}: {g.successes} / {g.n} correct, 95 % interval '
-                   f'{_pct(lo)} – {_pct(hi)}</title>'
-                   f'<text x="{label_w - 8}" y="{y + 14}" font-size="12" text-anchor="end">{esc(" · ".join(g.key))}</text>'
-                   f'<rect x="{label_w}" y="{y + 3}" width="{bar_w * g.rate:.1f}" height="{row_h - 8}" fill="#1f6fd1" opacity=".8"/>'
-                   f'<line x1="{label_w + bar_w * lo:.1f}" y1="{y + row_h / 2}" x2="{label_w + bar_w * hi:.1f}" '
-                   f'y2="{y + row_h / 2}" stroke="#1f2328" stroke-width="1.5"/>'
-                   f'<line x1="{label_w + bar_w * lo:.1f}" y1="{y + 6}" x2="{label_w + bar_w * lo:.1f}" y2="{y + row_h - 6}" stroke="#1f2328"/>'
-                   f'<line x1="{label_w + bar_w * hi:.1f}" y1="{y + 6}" x2="{label_w + bar_w * hi:.1f}" y2="{y + row_h - 6}" stroke="#1f2328"/>'
-                   f'<text x="{label_w + bar_w + 8}" y="{y + 14}" font-size="11" fill="#59636e">{g.successes}/{g.n}</text></g>')
-    out.append(f'<text x="{label_w}" y="12" font-size="11" fill="#59636e">success rate (bar) and 95 % Wilson interval '
-               '(whisker)</text></svg>')
+        out.append(
+            f"<g><title>{esc(' · '.join(g.key))}: {g.successes} / {g.n} correct, 95 % interval "
+            f"{_pct(lo)} – {_pct(hi)}</title>"
+            f'<text x="{label_w - 8}" y="{y + 14}" font-size="12" text-anchor="end">{esc(" · ".join(g.key))}</text>'
+            f'<rect x="{label_w}" y="{y + 3}" width="{bar_w * g.rate:.1f}" height="{row_h - 8}" fill="#1f6fd1" opacity=".8"/>'
+            f'<line x1="{label_w + bar_w * lo:.1f}" y1="{y + row_h / 2}" x2="{label_w + bar_w * hi:.1f}" '
+            f'y2="{y + row_h / 2}" stroke="#1f2328" stroke-width="1.5"/>'
+            f'<line x1="{label_w + bar_w * lo:.1f}" y1="{y + 6}" x2="{label_w + bar_w * lo:.1f}" y2="{y + row_h - 6}" stroke="#1f2328"/>'
+            f'<line x1="{label_w + bar_w * hi:.1f}" y1="{y + 6}" x2="{label_w + bar_w * hi:.1f}" y2="{y + row_h - 6}" stroke="#1f2328"/>'
+            f'<text x="{label_w + bar_w + 8}" y="{y + 14}" font-size="11" fill="#59636e">{g.successes}/{g.n}</text></g>'
+        )
+    out.append(
+        f'<text x="{label_w}" y="12" font-size="11" fill="#59636e">success rate (bar) and 95 % Wilson interval '
+        "(whisker)</text></svg>"
+    )
     return "".join(out)
 
 
@@ -142,33 +153,49 @@ def _episode_rows(records: Sequence[ResultsLine], sweep_dir: Path, page_dir: Pat
         data = {"scene": r.scene, "method": r.method, "vlm": r.vlm, "robot": r.robot, "outcome": outcome}
         attrs = " ".join(f'data-{k}="{esc(v)}"' for k, v in data.items())
         rows.append(
-            f'<tr {attrs}><td>{esc(r.scene)}</td><td>{esc(r.robot)}</td><td>{esc(r.method)}</td>'
+            f"<tr {attrs}><td>{esc(r.scene)}</td><td>{esc(r.robot)}</td><td>{esc(r.method)}</td>"
             f'<td>{esc(r.vlm)}</td><td class="num">{esc(r.seed)}</td>'
             f'<td data-v="{esc(outcome)}"><span class="badge {cls}">{esc(outcome)}</span></td>'
-            f'<td>{esc(r.answer)}</td><td>{esc(r.termination)}</td>'
+            f"<td>{esc(r.answer)}</td><td>{esc(r.termination)}</td>"
             f'<td class="num">{esc(r.n_steps)}</td><td class="num">{_num(m.tlp)}</td>'
             f'<td class="num">{_num(m.pe)}</td><td class="num">{_num(m.oe_deg, 0)}</td>'
             f'<td class="num">{esc(m.vlm_calls)}</td>'
             f'<td class="num" data-v="{m.cost_usd}">{_num(m.cost_usd, 4)}</td>'
-            f'<td><a href="{esc(href)}">open</a></td></tr>')
+            f'<td><a href="{esc(href)}">open</a></td></tr>'
+        )
     return "".join(rows)
 
 
 def _filters(records: Sequence[ResultsLine]) -> str:
-    fields = (("scene", "scene", lambda r: r.scene), ("method", "method", lambda r: r.method),
-              ("vlm", "VLM", lambda r: r.vlm), ("robot", "robot", lambda r: r.robot),
-              ("outcome", "outcome", lambda r: r.outcome))
+    fields = (
+        ("scene", "scene", lambda r: r.scene),
+        ("method", "method", lambda r: r.method),
+        ("vlm", "VLM", lambda r: r.vlm),
+        ("robot", "robot", lambda r: r.robot),
+        ("outcome", "outcome", lambda r: r.outcome),
+    )
     out = []
     for field, label, get in fields:
         values = sorted({str(get(r)) for r in records})
-        options = '<option value="">all</option>' + "".join(f'<option value="{esc(v)}">{esc(v)}</option>' for v in values)
+        options = '<option value="">all</option>' + "".join(
+            f'<option value="{esc(v)}">{esc(v)}</option>' for v in values
+        )
         out.append(f'<label>{esc(label)} <select data-field="{field}" id="filter-{field}">{options}</select></label>')
-    return ('<div class="filters">' + "".join(out)
-            + f'<span class="muted">showing <b id="shown">{len(records)}</b> of {len(records)} episodes</span></div>')
+    return (
+        '<div class="filters">'
+        + "".join(out)
+        + f'<span class="muted">showing <b id="shown">{len(records)}</b> of {len(records)} episodes</span></div>'
+    )
 
 
-def sweep_page_html(records: Sequence[ResultsLine], *, sweep_dir: Path, page_dir: Path | None = None,
-                    title: str | None = None, skipped_lines: int = 0) -> str:
+def sweep_page_html(
+    records: Sequence[ResultsLine],
+    *,
+    sweep_dir: Path,
+    page_dir: Path | None = None,
+    title: str | None = None,
+    skipped_lines: int = 0,
+) -> str:
     """The HTML of a sweep page.
 
     Args:
@@ -184,25 +211,47 @@ def sweep_page_html(records: Sequence[ResultsLine], *, sweep_dir: Path, page_dir
     by_method = summarise(records, lambda r: (r.method, str(r.vlm)))
     by_scene = summarise(records, lambda r: (r.scene, r.method, str(r.vlm)))
     wins = sum(1 for r in records if r.success)
-    note = (f'<p class="note">{skipped_lines} unreadable line(s) of results.jsonl were skipped '
-            '(a sweep killed while writing)</p>' if skipped_lines else "")
-    headers = ("scene", "robot", "method", "VLM", "seed", "outcome", "answer", "ended by", "steps", "TLP [m]",
-               "PE [m]", "OE [deg]", "calls", "cost [USD]", "page")
-    head = "".join(f'<th class="sortable{" num" if h in ("seed", "steps", "TLP [m]", "PE [m]", "OE [deg]", "calls", "cost [USD]") else ""}"'
-                   f' title="click to sort">{esc(h)}</th>' for h in headers)
+    note = (
+        f'<p class="note">{skipped_lines} unreadable line(s) of results.jsonl were skipped '
+        "(a sweep killed while writing)</p>"
+        if skipped_lines
+        else ""
+    )
+    headers = (
+        "scene",
+        "robot",
+        "method",
+        "VLM",
+        "seed",
+        "outcome",
+        "answer",
+        "ended by",
+        "steps",
+        "TLP [m]",
+        "PE [m]",
+        "OE [deg]",
+        "calls",
+        "cost [USD]",
+        "page",
+    )
+    head = "".join(
+        f'<th class="sortable{" num" if h in ("seed", "steps", "TLP [m]", "PE [m]", "OE [deg]", "calls", "cost [USD]") else ""}"'
+        f' title="click to sort">{esc(h)}</th>'
+        for h in headers
+    )
     body = (
-        f'<h1>{esc(title or "apvlm sweep")}</h1>'
+        f"<h1>{esc(title or 'apvlm sweep')}</h1>"
         f'<p class="sub">{esc(sweep_dir)} · <span id="episode-count">{len(records)}</span> episode(s), {wins} correct</p>'
-        f'{note}'
+        f"{note}"
         '<h2>By method</h2><p class="muted">success: answered correctly; interval: Wilson 95 %; OSR: share of '
-        'episodes whose camera came within 0.1 m of the goal; other columns are means over the episodes.</p>'
-        f'{_summary_table(by_method, ("method", "VLM"), table_id="summary-method")}'
+        "episodes whose camera came within 0.1 m of the goal; other columns are means over the episodes.</p>"
+        f"{_summary_table(by_method, ('method', 'VLM'), table_id='summary-method')}"
         f'<div class="card chart-card">{_rate_chart(by_method)}</div>'
-        f'<h2>By scene and method</h2>{_summary_table(by_scene, ("scene", "method", "VLM"), table_id="summary-scene")}'
+        f"<h2>By scene and method</h2>{_summary_table(by_scene, ('scene', 'method', 'VLM'), table_id='summary-scene')}"
         f'<div class="card chart-card">{_rate_chart(by_scene)}</div>'
         '<h2>Episodes</h2><p class="muted">Filter with the menus (or the address: <code>sweep.html?scene=...&amp;outcome=wrong</code>); '
-        'click a column header to sort; “open” shows the episode step by step.</p>'
-        f'{_filters(records)}'
+        "click a column header to sort; “open” shows the episode step by step.</p>"
+        f"{_filters(records)}"
         f'<table id="episodes"><thead><tr>{head}</tr></thead><tbody>{_episode_rows(records, sweep_dir, page_dir)}</tbody></table>'
     )
     return page_html(title=title or f"apvlm sweep: {sweep_dir.name}", body=body, script=_FILTER_JS)
@@ -212,8 +261,13 @@ def _stale(page: Path, record_file: Path) -> bool:
     return not page.is_file() or page.stat().st_mtime < record_file.stat().st_mtime
 
 
-def write_sweep_page(sweep_dir: str | Path, *, records: Sequence[ResultsLine] | None = None,
-                     episode_pages: bool = True, out: str | Path | None = None) -> Path:
+def write_sweep_page(
+    sweep_dir: str | Path,
+    *,
+    records: Sequence[ResultsLine] | None = None,
+    episode_pages: bool = True,
+    out: str | Path | None = None,
+) -> Path:
     """Write ``sweep_dir/sweep.html`` (and each episode's page, when missing or older than its record).
 
     Args:

@@ -31,8 +31,15 @@ from apvlm.records.episode import StepRecord, read_episode
 from apvlm.records.errors import RecordError, RecordVersionError
 from apvlm.viewer.errors import VideoError
 
-__all__ = ["EpisodeVideo", "VideoResult", "render_episode_video", "encoder_available",
-           "motion_frame_count", "caption", "VIDEO_NAME"]
+__all__ = [
+    "EpisodeVideo",
+    "VideoResult",
+    "render_episode_video",
+    "encoder_available",
+    "motion_frame_count",
+    "caption",
+    "VIDEO_NAME",
+]
 
 VIDEO_NAME = "episode.mp4"
 
@@ -51,7 +58,7 @@ def encoder_available() -> bool:
         import imageio_ffmpeg
 
         return Path(imageio_ffmpeg.get_ffmpeg_exe()).is_file()
-    except Exception:  # noqa: BLE001 - any failure to find ffmpeg means: write a GIF
+    except Exception:
         return False
 
 
@@ -85,8 +92,15 @@ class EpisodeVideo:
             self._writer = iio.get_writer(self.path, mode="I", duration=1000.0 / self.fps, loop=0)
         else:
             # macro_block_size=1 keeps 640 x 480 and other sizes as they are; yuv420p plays everywhere.
-            self._writer = iio.get_writer(self.path, fps=self.fps, codec="libx264", quality=7, macro_block_size=1,
-                                          pixelformat="yuv420p", ffmpeg_log_level="error")
+            self._writer = iio.get_writer(
+                self.path,
+                fps=self.fps,
+                codec="libx264",
+                quality=7,
+                macro_block_size=1,
+                pixelformat="yuv420p",
+                ffmpeg_log_level="error",
+            )
 
     def add(self, rgb: np.ndarray) -> None:
         """Append one frame: (H, W, 3) uint8 RGB, the same size as the first frame."""
@@ -95,8 +109,9 @@ class EpisodeVideo:
         if self._size is None:
             self._size = size
         elif size != self._size:
-            raise VideoError(f"frame {self.frames} is {size[1]} x {size[0]} px, the video is "
-                             f"{self._size[1]} x {self._size[0]} px")
+            raise VideoError(
+                f"frame {self.frames} is {size[1]} x {size[0]} px, the video is {self._size[1]} x {self._size[0]} px"
+            )
         self._writer.append_data(rgb)
         self.frames += 1
 
@@ -112,7 +127,7 @@ class EpisodeVideo:
         self._writer.close()
         return self.path
 
-    def __enter__(self) -> "EpisodeVideo":
+    def __enter__(self) -> EpisodeVideo:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -146,7 +161,7 @@ def caption(rgb: np.ndarray, text: str) -> np.ndarray:
     out = rgb.copy()
     h, w = out.shape[:2]
     band = max(22, h // 16)
-    out[h - band:] = (out[h - band:].astype(np.float32) * 0.35).astype(np.uint8)
+    out[h - band :] = (out[h - band :].astype(np.float32) * 0.35).astype(np.uint8)
     scale = band / 40.0
     while scale > 0.3 and cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, scale, 1)[0][0] > w - 16:
         scale -= 0.03
@@ -180,6 +195,7 @@ def _resample(trajectory: np.ndarray, arc: np.ndarray, a: float, b: float) -> Ca
     def at(fractions: np.ndarray) -> np.ndarray:
         s = a + (b - a) * np.asarray(fractions, dtype=float)
         return np.column_stack([np.interp(s, arc, trajectory[:, k]) for k in range(3)])
+
     return at
 
 
@@ -198,9 +214,17 @@ def _step_text(step: StepRecord) -> str:
     return f"answerable: '{a.answer}' ({a.confidence:.2f})" if a.answerable else "not answerable"
 
 
-def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str | Path | None = None,
-                         view_s: float = 0.8, overlay_s: float = 1.5, end_s: float = 2.0,
-                         captions: bool = True, force_gif: bool = False) -> VideoResult:
+def render_episode_video(
+    episode_dir: str | Path,
+    *,
+    fps: float = 15.0,
+    out: str | Path | None = None,
+    view_s: float = 0.8,
+    overlay_s: float = 1.5,
+    end_s: float = 2.0,
+    captions: bool = True,
+    force_gif: bool = False,
+) -> VideoResult:
     """Write the video of a simulated episode from its folder (``episode.json`` and step images).
 
     Per step: the recorded view for ``view_s``, the overlay the policy saw for ``overlay_s``
@@ -254,12 +278,16 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
                 if view is None or view.shape[:2] != size:
                     view = world.render_view(poses[k]).rgb
                 text = f"step {k}: camera view - {_step_text(step)}"
-                video.hold(caption(view, f"{label} | {text}") if captions else view, end_s if k == len(steps) - 1 else view_s)
+                video.hold(
+                    caption(view, f"{label} | {text}") if captions else view, end_s if k == len(steps) - 1 else view_s
+                )
                 overlay = _read_rgb(folder / step.overlay) if step.overlay and step.policy_asked else None
                 if overlay is not None and overlay.shape[:2] == size:
                     chosen = step.action.description if step.action is not None else "no action"
-                    video.hold(caption(overlay, f"step {k}: grid shown to the policy -> {chosen}") if captions
-                               else overlay, overlay_s)
+                    video.hold(
+                        caption(overlay, f"step {k}: grid shown to the policy -> {chosen}") if captions else overlay,
+                        overlay_s,
+                    )
                 motion, action = step.motion, step.action
                 if k in paths and k + 1 < len(steps) and motion is not None and action is not None:
                     n = motion_frame_count(motion.duration, fps)
@@ -271,9 +299,11 @@ def render_episode_video(episode_dir: str | Path, *, fps: float = 15.0, out: str
                         world.data.qpos[:] = q  # pose the arm, so its own parts show where they would
                         mujoco.mj_forward(world.model, world.data)
                         frame = world.render_view(T).rgb
-                        video.add(caption(frame, f"step {k} -> {k + 1}: moving to {action.description}")
-                                  if captions
-                                  else frame)
+                        video.add(
+                            caption(frame, f"step {k} -> {k + 1}: moving to {action.description}")
+                            if captions
+                            else frame
+                        )
                         rendered += 1
         finally:
             path = video.close()

@@ -71,9 +71,7 @@ class AnthropicTransport:
     retries = True
     key_var = "ANTHROPIC_API_KEY"
 
-    def __init__(
-        self, *, model: str, base_url: str, api_key: str, structured: bool = True
-    ) -> None:
+    def __init__(self, *, model: str, base_url: str, api_key: str, structured: bool = True) -> None:
         self.model = model
         self.base_url = base_url
         self.structured = structured
@@ -139,5 +137,12 @@ class AnthropicTransport:
 
     def preflight(self, *, timeout_s: float) -> None:
         """Retrieve the model once; :class:`PreflightError` for an unknown model, a rejected key or no server."""
-        preflight_model(self._client, anthropic, model=self.model, base_url=self.base_url, key_var=self.key_var,
-                        secrets=self.secrets, timeout_s=timeout_s)
+        preflight_model(
+            self._client,
+            anthropic,
+            model=self.model,
+            base_url=self.base_url,
+            key_var=self.key_var,
+            secrets=self.secrets,
+            timeout_s=timeout_s,
+        )

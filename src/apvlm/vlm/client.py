@@ -76,9 +76,7 @@ def request_hash(
         "model": model,
         "params": params,
         "text": text,
-        "images": [
-            {"sha256": h, "caption": c} for h, c in zip(image_hashes, captions, strict=True)
-        ],
+        "images": [{"sha256": h, "caption": c} for h, c in zip(image_hashes, captions, strict=True)],
         "image_encoding": asdict(image_encoding),
         "reply_schema": schema,
     }
@@ -225,7 +223,7 @@ class VLMClient:
             record = self._complete(prepared, base, t0)
         except RequestError as exc:
             record = self._finish(base, t0, outcome=Outcome.BAD_REQUEST, error=str(exc))
-        except Exception as exc:  # noqa: BLE001 - a bug here must not end a sweep
+        except Exception as exc:
             error = scrub(f"{type(exc).__name__}: {exc}", secrets=self.transport.secrets)
             record = self._finish(base, t0, outcome=Outcome.INTERNAL_ERROR, error=error)
         self.meter.add(record)
@@ -238,9 +236,7 @@ class VLMClient:
         replies = fields.pop("replies", 0)
         if "attempts" in fields:
             # Providers bill replies, not failed requests; a reply without usage is unpriced.
-            fields["cost_usd"] = (
-                self._price(fields.get("tokens_in"), fields.get("tokens_out")) if replies else 0.0
-            )
+            fields["cost_usd"] = self._price(fields.get("tokens_in"), fields.get("tokens_out")) if replies else 0.0
         if fields.get("error"):
             fields["error"] = scrub(fields["error"], secrets=self.transport.secrets)
         return CallRecord(**{**base, **fields})
@@ -292,8 +288,7 @@ class VLMClient:
         first = self._send(prepared, conversation)
         tally.add(first)
         if first.failure is not None:
-            return self._finish(base, t0, **tally.fields(), outcome=first.failure.outcome,
-                                error=first.failure.message)
+            return self._finish(base, t0, **tally.fields(), outcome=first.failure.outcome, error=first.failure.message)
         raw = first.value
         assert raw is not None
         if raw.refusal is not None:
@@ -311,7 +306,11 @@ class VLMClient:
             tally.add(second)
             if second.failure is not None:
                 return self._finish(
-                    base, t0, **tally.fields(), reply_text=raw.text, reasked=True,
+                    base,
+                    t0,
+                    **tally.fields(),
+                    reply_text=raw.text,
+                    reasked=True,
                     outcome=second.failure.outcome,
                     error=f"{second.failure.message} (re-asking after: {parsed.error})",
                 )
@@ -321,12 +320,24 @@ class VLMClient:
                 return self._refused(base, t0, tally, raw, reasked=True)
             parsed = parse_reply(raw.text, prepared.request.reply_model)
             if not parsed.ok:
-                return self._finish(base, t0, **tally.fields(), reply_text=raw.text, reasked=True,
-                                    outcome=Outcome.INVALID_REPLY, error=parsed.error)
+                return self._finish(
+                    base,
+                    t0,
+                    **tally.fields(),
+                    reply_text=raw.text,
+                    reasked=True,
+                    outcome=Outcome.INVALID_REPLY,
+                    error=parsed.error,
+                )
         assert parsed.reply is not None
         record = self._finish(
-            base, t0, **tally.fields(), reply_text=raw.text, reasked=reasked,
-            reply=parsed.reply.model_dump(mode="json"), outcome=Outcome.OK,
+            base,
+            t0,
+            **tally.fields(),
+            reply_text=raw.text,
+            reasked=reasked,
+            reply=parsed.reply.model_dump(mode="json"),
+            outcome=Outcome.OK,
         )
         if self.cache is not None:
             self.cache.put(record)
@@ -335,8 +346,15 @@ class VLMClient:
     def _refused(
         self, base: dict[str, Any], t0: float, tally: _Tally, raw: RawReply, *, reasked: bool = False
     ) -> CallRecord:
-        return self._finish(base, t0, **tally.fields(), reply_text=raw.text, reasked=reasked,
-                            outcome=Outcome.REFUSED, error=f"refused: {raw.refusal}")
+        return self._finish(
+            base,
+            t0,
+            **tally.fields(),
+            reply_text=raw.text,
+            reasked=reasked,
+            outcome=Outcome.REFUSED,
+            error=f"refused: {raw.refusal}",
+        )
 
     def _price(self, tokens_in: int | None, tokens_out: int | None) -> float | None:
         return self.prices.cost(self.model, tokens_in, tokens_out, backend=self.backend)

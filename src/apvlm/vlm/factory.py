@@ -103,8 +103,7 @@ def make_client(
         if provider in ("oracle", "random"):
             hint = f" ('{provider}' is played by the agent, not by a VLM client)"
         raise UnknownBackendError(
-            f"unknown VLM provider {provider!r} in spec {spec!r}{hint}; "
-            f"valid: {', '.join(PROVIDERS)}"
+            f"unknown VLM provider {provider!r} in spec {spec!r}{hint}; valid: {', '.join(PROVIDERS)}"
         )
     defaults = dict(DEFAULT_PARAMS)
     if provider == "anthropic":
@@ -135,9 +134,7 @@ def make_client(
         return VLMClient(human, **common)
     if provider == "replay":
         if not model:
-            raise UnknownBackendError(
-                "spec 'replay' needs a path: replay:RUN_DIR or replay:FILE.jsonl"
-            )
+            raise UnknownBackendError("spec 'replay' needs a path: replay:RUN_DIR or replay:FILE.jsonl")
         return ReplayClient(model, **common)
 
     if not model:
@@ -153,9 +150,7 @@ def make_client(
 
         key = _key(env, "ANTHROPIC_API_KEY", spec)
         url = base_url or env.get("ANTHROPIC_BASE_URL") or ANTHROPIC_URL
-        anthropic = AnthropicTransport(
-            model=model, base_url=url, api_key=key, structured=structured_output
-        )
+        anthropic = AnthropicTransport(model=model, base_url=url, api_key=key, structured=structured_output)
         return VLMClient(anthropic, **common)
 
     if provider == "openai":
@@ -172,9 +167,7 @@ def make_client(
         max_tokens_field = "max_tokens"
     else:  # openai-compatible
         if not base_url:
-            raise VlmConfigError(
-                f"spec {spec!r} needs a server: pass --base-url URL (e.g. http://localhost:8000/v1)"
-            )
+            raise VlmConfigError(f"spec {spec!r} needs a server: pass --base-url URL (e.g. http://localhost:8000/v1)")
         key = env.get("OPENAI_API_KEY") or None
         key_var = "OPENAI_API_KEY" if key else None
         url = base_url

@@ -105,9 +105,7 @@ class HumanTransport:
     # A person is not retried on a timer: one prompt, one answer (plus the usual re-ask).
     retries = False
 
-    def __init__(
-        self, *, stdin: TextIO, stdout: TextIO, image_dir: str | Path | None = None
-    ) -> None:
+    def __init__(self, *, stdin: TextIO, stdout: TextIO, image_dir: str | Path | None = None) -> None:
         self.stdin = stdin
         self.stdout = stdout
         self.image_dir = Path(image_dir) if image_dir else None

@@ -82,9 +82,7 @@ class OpenAITransport:
         self.max_tokens_field = max_tokens_field
         self.secrets: tuple[str, ...] = (api_key,) if api_key else ()
         # The SDK insists on a key; servers that need none ignore the placeholder.
-        self._client = openai.OpenAI(
-            api_key=api_key or "no-key", base_url=base_url, max_retries=0
-        )
+        self._client = openai.OpenAI(api_key=api_key or "no-key", base_url=base_url, max_retries=0)
 
     def send(
         self,
@@ -141,8 +139,15 @@ class OpenAITransport:
 
     def preflight(self, *, timeout_s: float) -> None:
         """Retrieve the model once; :class:`PreflightError` for an unknown model, a rejected key or no server."""
-        preflight_model(self._client, openai, model=self.model, base_url=self.base_url, key_var=self.key_var,
-                        secrets=self.secrets, timeout_s=timeout_s)
+        preflight_model(
+            self._client,
+            openai,
+            model=self.model,
+            base_url=self.base_url,
+            key_var=self.key_var,
+            secrets=self.secrets,
+            timeout_s=timeout_s,
+        )
 
 
 def _schema_name(name: str) -> str:

@@ -37,9 +37,7 @@ class Prompt:
 
     def __post_init__(self) -> None:
         if not Template(self.text).is_valid():
-            raise PromptError(
-                f"prompt {self.name!r} has an invalid placeholder; write a literal $ as $$"
-            )
+            raise PromptError(f"prompt {self.name!r} has an invalid placeholder; write a literal $ as $$")
 
     @functools.cached_property
     def sha256(self) -> str:
@@ -76,9 +74,7 @@ class Prompt:
         Raises:
             PromptError: If a placeholder has no value.
         """
-        missing = self.missing(variables) + sorted(
-            v for v in RESERVED_VARIABLES & self.variables if v not in variables
-        )
+        missing = self.missing(variables) + sorted(v for v in RESERVED_VARIABLES & self.variables if v not in variables)
         if missing:
             raise PromptError(f"prompt {self.name!r} needs variables: {', '.join(missing)}")
         return Template(self.text).substitute({k: str(v) for k, v in variables.items()})

@@ -63,14 +63,20 @@ def classify_sdk_error(exc: Exception, sdk: ModuleType, *, secrets: tuple[str, .
         return Failure(Outcome.BAD_REQUEST, text)
     malformed = (MalformedResponseError, json.JSONDecodeError, sdk.APIResponseValidationError)
     if isinstance(exc, malformed):
-        return Failure(
-            Outcome.SERVER_ERROR, msg(f"malformed response from the server: {exc}"), retryable=True
-        )
+        return Failure(Outcome.SERVER_ERROR, msg(f"malformed response from the server: {exc}"), retryable=True)
     return Failure(Outcome.INTERNAL_ERROR, msg(f"{type(exc).__name__}: {exc}"))
 
 
-def preflight_model(client: openai.OpenAI | anthropic.Anthropic, sdk: ModuleType, *, model: str, base_url: str, key_var: str | None,
-                    secrets: tuple[str, ...], timeout_s: float) -> None:
+def preflight_model(
+    client: openai.OpenAI | anthropic.Anthropic,
+    sdk: ModuleType,
+    *,
+    model: str,
+    base_url: str,
+    key_var: str | None,
+    secrets: tuple[str, ...],
+    timeout_s: float,
+) -> None:
     """Retrieve ``model`` once through an SDK client (``GET .../models/{model}``).
 
     Args:
@@ -96,4 +102,3 @@ def preflight_model(client: openai.OpenAI | anthropic.Anthropic, sdk: ModuleType
         raise PreflightError(f"cannot reach {base_url}; is the server running?") from None
     except sdk.APIError as exc:
         raise PreflightError(scrub(f"checking model {model!r} failed: {exc}", secrets=secrets)) from None
-

@@ -13,8 +13,8 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from apvlm.vlm.call_record import CallRecord, Outcome
 from apvlm.vlm.call_log import read_call_log
+from apvlm.vlm.call_record import CallRecord, Outcome
 from apvlm.vlm.client import VLMClient
 from apvlm.vlm.conversation import Conversation, RawReply
 from apvlm.vlm.errors import ReplayMismatchError
@@ -71,8 +71,7 @@ class ReplayClient(VLMClient):
             index = self._next
             if index >= len(self.records):
                 raise ReplayMismatchError(
-                    f"replay {self.path}: call {index} was requested but the log holds only "
-                    f"{len(self.records)} calls"
+                    f"replay {self.path}: call {index} was requested but the log holds only {len(self.records)} calls"
                 )
             recorded = self.records[index]
             self._check(index, recorded, request)
@@ -85,13 +84,12 @@ class ReplayClient(VLMClient):
         where = f"replay {self.path}: call {index}"
         name = request.template.name
         if recorded.prompt_name != name:
-            raise ReplayMismatchError(
-                f"{where}: prompt {name!r} requested, {recorded.prompt_name!r} recorded"
-            )
+            raise ReplayMismatchError(f"{where}: prompt {name!r} requested, {recorded.prompt_name!r} recorded")
         if recorded.prompt_hash != request.template.sha256:
             raise ReplayMismatchError(f"{where}: the text of prompt {name!r} changed")
         changed = sorted(
-            k for k in set(recorded.variables) | set(request.variables)
+            k
+            for k in set(recorded.variables) | set(request.variables)
             if recorded.variables.get(k) != request.variables.get(k)
         )
         if changed:
@@ -104,12 +102,15 @@ class ReplayClient(VLMClient):
             )
         # Recorded parameters stand for the client's defaults; the request's own still count.
         prepared = type(prepared)(
-            prepared.request, prepared.text, prepared.conversation, prepared.image_hashes,
-            {**recorded.params, **request.params}, prepared.schema,
+            prepared.request,
+            prepared.text,
+            prepared.conversation,
+            prepared.image_hashes,
+            {**recorded.params, **request.params},
+            prepared.schema,
         )
         digest = self.hash_of(prepared, backend=recorded.backend, model=recorded.model)
         if digest != recorded.request_hash:
             raise ReplayMismatchError(
-                f"{where}: request hash differs (reply schema, captions, parameters or image "
-                "encoding changed)"
+                f"{where}: request hash differs (reply schema, captions, parameters or image encoding changed)"
             )

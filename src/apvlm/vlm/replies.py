@@ -177,9 +177,7 @@ def _vertex_key(label: str) -> str:
 def _vertex_type(vertices: tuple[str, ...] | None) -> Any:
     description = "Label of the grid vertex to move the camera to, exactly as drawn on the image."
     if not vertices:
-        return Annotated[
-            str, Field(min_length=1, max_length=VERTEX_MAX_CHARS, description=description)
-        ]
+        return Annotated[str, Field(min_length=1, max_length=VERTEX_MAX_CHARS, description=description)]
     by_key = {_vertex_key(v): v for v in vertices}
 
     def canonical(value: Any) -> Any:
@@ -194,9 +192,11 @@ def _vertex_type(vertices: tuple[str, ...] | None) -> Any:
 def _point_type(bounds: tuple[tuple[float, float], ...] | None) -> Any:
     description = "Camera position [x, y, z] in grid units: the axes of the vertex labels, fractions allowed."
     if bounds is not None:
-        description += " Bounds: " + ", ".join(
-            f"{axis} in [{lo:g}, {hi:g}]" for axis, (lo, hi) in zip("xyz", bounds, strict=True)
-        ) + "."
+        description += (
+            " Bounds: "
+            + ", ".join(f"{axis} in [{lo:g}, {hi:g}]" for axis, (lo, hi) in zip("xyz", bounds, strict=True))
+            + "."
+        )
 
     def within(point: tuple[float, float, float]) -> tuple[float, float, float]:
         if bounds is not None:

@@ -64,7 +64,7 @@ def parse_reply(text: str | None, model: type[BaseModel]) -> ParseResult:
     """
     try:
         return _parse(text, model)
-    except Exception as exc:  # noqa: BLE001 - the contract is "never raises"
+    except Exception as exc:
         return ParseResult(None, None, one_line(f"unparseable reply ({type(exc).__name__})"))
 
 

@@ -43,9 +43,7 @@ class ImageInput:
         src = self.source
         if isinstance(src, np.ndarray):
             if src.ndim != 3 or src.shape[2] != 3 or src.dtype != np.uint8 or 0 in src.shape:
-                raise RequestError(
-                    f"image arrays must be (H, W, 3) uint8 RGB, got {src.shape} {src.dtype}"
-                )
+                raise RequestError(f"image arrays must be (H, W, 3) uint8 RGB, got {src.shape} {src.dtype}")
         elif isinstance(src, str | os.PathLike):
             path = Path(src)
             if not path.is_file():

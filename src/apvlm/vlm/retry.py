@@ -116,7 +116,7 @@ def call_with_retries(
             result.value = send(attempt_timeout)
             result.failure = None
             return result
-        except Exception as exc:  # noqa: BLE001 - classified, never propagated
+        except Exception as exc:
             failure = classify(exc)
         result.failure = failure
         if not failure.retryable:

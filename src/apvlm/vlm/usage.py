@@ -153,9 +153,7 @@ class PriceTable:
         )
         return self._prices[best] if best else None
 
-    def cost(
-        self, model: str, tokens_in: int | None, tokens_out: int | None, *, backend: str = ""
-    ) -> float | None:
+    def cost(self, model: str, tokens_in: int | None, tokens_out: int | None, *, backend: str = "") -> float | None:
         """Return the cost in [USD], or None when the model or the token counts are unknown."""
         if backend in FREE_BACKENDS:
             return 0.0

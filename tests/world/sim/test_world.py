@@ -5,9 +5,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from apvlm.perception.camera import project_points
 from apvlm.core.geometry import look_at_rotation, look_down_rotation, make_transform, rotation_angle
 from apvlm.core.scene import load_scene
+from apvlm.perception.camera import project_points
 from apvlm.world.sim.world import SimWorld
 
 PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup", "lego_cup_inclined"]
@@ -44,8 +44,10 @@ def test_projection_matches_the_renderer_on_marker_corners(world_factory):
     world = world_factory("tin_upright")
     layout = world.markers
     detector = cv2.aruco.ArucoDetector(layout.aruco_dictionary(), cv2.aruco.DetectorParameters())
-    views = [world.T_base_home,
-             make_transform(look_at_rotation([0.35, -0.05, 0.55], [0.0, 0.4, 0.0]), [0.35, -0.05, 0.55])]
+    views = [
+        world.T_base_home,
+        make_transform(look_at_rotation([0.35, -0.05, 0.55], [0.0, 0.4, 0.0]), [0.35, -0.05, 0.55]),
+    ]
     checked = 0
     for T in views:
         rgb = world.render_view(T).rgb
@@ -55,8 +57,13 @@ def test_projection_matches_the_renderer_on_marker_corners(world_factory):
         half = layout.size / 2
         local = np.array([[-half, half, 0, 1], [half, half, 0, 1], [half, -half, 0, 1], [-half, -half, 0, 1]])
         for c, marker_id in zip(corners, ids.ravel()):
-            found = cv2.cornerSubPix(gray, c.reshape(-1, 1, 2).astype(np.float32), (3, 3), (-1, -1),
-                                     (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3)).reshape(-1, 2)
+            found = cv2.cornerSubPix(
+                gray,
+                c.reshape(-1, 1, 2).astype(np.float32),
+                (3, 3),
+                (-1, -1),
+                (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 40, 1e-3),
+            ).reshape(-1, 2)
             true = (layout.by_id(int(marker_id)).T_base_marker @ local.T).T[:, :3]
             uv, _, in_image = project_points(true, T, world.intrinsics)
             assert in_image.all()
