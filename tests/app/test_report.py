@@ -75,6 +75,7 @@ def test_an_empty_folder_says_to_run_eval_first(tmp_path):
         write_report(tmp_path)
 
 
+@pytest.mark.slow
 def test_report_of_lines_written_by_the_results_file(tmp_path):
     results = ResultsFile(tmp_path / "results.jsonl")
     for line in (

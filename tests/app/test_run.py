@@ -10,6 +10,7 @@ from apvlm.episode.loop import AgentConfig
 from apvlm.methods.registry import method
 
 
+@pytest.mark.slow
 def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path, capsys):
     seen = []
     run = run_one(
@@ -35,6 +36,7 @@ def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path,
     assert len(record["steps"]) == len(run.episode.steps)
 
 
+@pytest.mark.slow
 def test_a_baseline_is_recorded_under_its_name(tmp_path):
     run = run_one(RunOptions(scene="mug_inclined", method="TGCSR", out=tmp_path / "ep"))
     assert run.episode.method == "TGCSR" and not run.method.has_mode

@@ -66,6 +66,7 @@ def test_bad_sweep_files_name_the_field(tmp_path):
         load_sweep_file(path)
 
 
+@pytest.mark.slow
 def test_killed_sweep_resumes_to_the_same_records(reference, tmp_path):
     ref_folder, spec = reference
     (tmp_path / "sweep.toml").write_text(SWEEP)
@@ -99,6 +100,7 @@ def test_killed_sweep_resumes_to_the_same_records(reference, tmp_path):
     assert set(_by_key(out)) == {j.key for j in spec.jobs()}
 
 
+@pytest.mark.slow
 def test_local_and_ray_give_the_same_records(reference, tmp_path):
     pytest.importorskip("ray")
     ref_folder, spec = reference
@@ -107,6 +109,7 @@ def test_local_and_ray_give_the_same_records(reference, tmp_path):
     assert _by_key(tmp_path / "ray") == _by_key(ref_folder)
 
 
+@pytest.mark.slow
 def test_rerun_of_a_finished_sweep_runs_nothing(reference):
     ref_folder, spec = reference
     before = (ref_folder / "results.jsonl").read_text()
@@ -115,6 +118,7 @@ def test_rerun_of_a_finished_sweep_runs_nothing(reference):
     assert (ref_folder / "results.jsonl").read_text() == before
 
 
+@pytest.mark.slow
 def test_torn_last_line_is_dropped_and_its_episode_rerun(reference, tmp_path):
     ref_folder, spec = reference
     out = tmp_path / "torn"
@@ -126,6 +130,7 @@ def test_torn_last_line_is_dropped_and_its_episode_rerun(reference, tmp_path):
     assert _by_key(out) == _by_key(ref_folder)
 
 
+@pytest.mark.slow
 def test_report_lays_out_table1_with_the_papers_numbers(reference):
     ref_folder, _ = reference
     written = write_report(ref_folder)
@@ -144,6 +149,7 @@ def test_report_lays_out_table1_with_the_papers_numbers(reference):
     assert len(written["plots"]) == 3 and all(p.stat().st_size > 1000 for p in written["plots"])
 
 
+@pytest.mark.slow
 def test_a_failing_episode_is_logged_and_the_others_finish(tmp_path):
     jobs = [Job("tin_upright", "panda", "NAP", "oracle", 0), Job("no_such_scene", "panda", "NAP", "oracle", 0)]
     outcome = run_sweep(jobs, tmp_path, progress=False)

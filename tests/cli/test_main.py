@@ -2,9 +2,12 @@
 
 import json
 
+import pytest
+
 from apvlm.cli.main import main
 
 
+@pytest.mark.slow
 def test_run_prints_header_steps_summary_and_record(tmp_path, capsys):
     out = tmp_path / "ep"
     assert main(["run", "--scene", "tin_upright", "--action-space", "NAP", "--out", str(out)]) == 0
@@ -17,6 +20,7 @@ def test_run_prints_header_steps_summary_and_record(tmp_path, capsys):
     assert lines[-2:] == [f"record: {out / 'episode.json'}", f"page: {out / 'episode.html'}"]
 
 
+@pytest.mark.slow
 def test_a_baseline_summary_names_no_mode(tmp_path, capsys):
     assert main(["run", "--scene", "mug_inclined", "--action-space", "TGCSR", "--out", str(tmp_path)]) == 0
     assert "mug_inclined with oracle (TGCSR): answer 'golf ball' (correct)" in capsys.readouterr().out

@@ -46,6 +46,7 @@ def _parse(argv):
     return parser.parse_args(argv)
 
 
+@pytest.mark.slow
 def test_overlay_command_on_a_rendered_photo(tmp_path, world, capsys) -> None:
     obs, image, yaml, layout = _write_inputs(tmp_path, world)
     out = tmp_path / "out" / "overlay.png"
@@ -77,6 +78,7 @@ def test_overlay_command_on_a_rendered_photo(tmp_path, world, capsys) -> None:
     assert overlay_command(args) == 0 and out2.is_file()
 
 
+@pytest.mark.slow
 def test_overlay_command_errors(tmp_path, world) -> None:
     _obs, image, yaml, layout = _write_inputs(tmp_path, world)
     blank = tmp_path / "blank.png"

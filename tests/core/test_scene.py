@@ -87,6 +87,7 @@ def test_objects_rest_on_the_table_and_contents_sit_inside(name):
             assert host.shape.cavity_floor < local[2] < host.shape.opening_height
 
 
+@pytest.mark.slow
 def test_contents_do_not_intersect_their_container(world_factory):
     for name in ["mug_inclined", "lego_cup_inclined", "strawberry_cup"]:
         world = world_factory(name)

@@ -21,6 +21,7 @@ def _episode(scene, robot="panda", space="3Dx", vlm="oracle", seed=0, **config):
         return episode
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ["panda", "ur5e"])
 @pytest.mark.parametrize("scene", PAPER_SCENES)
 def test_oracle_with_3dx_answers_every_paper_scene(scene, robot):
@@ -31,6 +32,7 @@ def test_oracle_with_3dx_answers_every_paper_scene(scene, robot):
     assert episode.metrics["tlp"] > 0.1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", PAPER_SCENES)
 def test_nap_never_moves_and_never_answers_a_paper_scene(scene):
     episode = _episode(scene, space="NAP")
@@ -41,6 +43,7 @@ def test_nap_never_moves_and_never_answers_a_paper_scene(scene):
     assert [c.prompt_name for c in episode.steps[0].calls] == ["analyzer"]
 
 
+@pytest.mark.slow
 def test_3dxn_never_shows_the_home_image_and_3dx_does():
     for space, expected in (("3DxN", 1), ("3Dx", 2)):
         episode = _episode("lego_cup_inclined", space=space, max_iterations=3, confidence_threshold=1.1)
@@ -54,6 +57,7 @@ def test_3dxn_never_shows_the_home_image_and_3dx_does():
             assert policy_calls[1].image_hashes[1] == home_hash
 
 
+@pytest.mark.slow
 def test_2dna_overlay_has_no_labels_and_2da_has(monkeypatch):
     from apvlm.perception.observer import EnhancedObserver
 
@@ -73,6 +77,7 @@ def test_2dna_overlay_has_no_labels_and_2da_has(monkeypatch):
     assert drawn["2DA"][0] >= 8  # the 2D grid's labels that fall in the home view
 
 
+@pytest.mark.slow
 def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
     def load(path):
         return without_timing(json.loads(path.read_text()))
@@ -96,6 +101,7 @@ def test_same_seed_same_record_and_replay_reproduces_it(tmp_path):
     assert {"episode.json", "calls.jsonl", "step_00_view.png", "step_00_overlay.png"} <= files
 
 
+@pytest.mark.slow
 def test_random_policy_moves_within_the_space():
     episode = _episode("tin_upright", space="3DD", vlm="random", seed=2, max_iterations=4, confidence_threshold=1.1)
     moves = [s.action for s in episode.steps if s.action is not None]
@@ -121,6 +127,7 @@ class _Only:
         return getattr(self._world, name)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("space", ["3Dx", "2DA"])
 def test_agent_and_oracle_use_only_the_protocols_and_the_agent_never_the_truth(space):
     from apvlm.episode.actions import action_space, make_grid

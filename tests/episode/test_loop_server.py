@@ -44,6 +44,7 @@ def _client(server, **kwargs):
     )
 
 
+@pytest.mark.slow
 def test_invalid_unreachable_then_valid_replies(server, world):
     world.go_home()
     server.script = [
@@ -69,6 +70,7 @@ def test_invalid_unreachable_then_valid_replies(server, world):
     assert episode.metrics["vlm_calls"] == 4 and episode.metrics["tokens_in"] == 500
 
 
+@pytest.mark.slow
 def test_garbage_and_server_errors_end_cleanly(server, world):
     world.go_home()
     server.script = [
@@ -93,6 +95,7 @@ def test_garbage_and_server_errors_end_cleanly(server, world):
     assert episode.metrics["tlp"] == 0.0
 
 
+@pytest.mark.slow
 def test_an_answer_below_the_threshold_is_no_success(server, world):
     world.go_home()
     server.script = [
@@ -113,6 +116,7 @@ def _prompt_text(post):
     return " ".join(p.get("text", "") for p in content) if isinstance(content, list) else content
 
 
+@pytest.mark.slow
 def test_a_revisit_is_questioned_once_then_the_choice_stands(server, world):
     world.go_home()
     server.script = [

@@ -28,6 +28,7 @@ def test_passes_gymnasiums_env_checker(space):
     env.close()
 
 
+@pytest.mark.slow
 def test_action_spaces_map_to_gymnasium_spaces():
     env = make("3DD").unwrapped
     kinds = {}
@@ -65,6 +66,7 @@ def test_every_sample_of_a_point_space_is_an_action_of_it():
     env.close()
 
 
+@pytest.mark.slow
 def test_a_tour_that_looks_into_the_mug_ends_the_episode_with_reward_and_a_record(tmp_path):
     env = make(record_dir=tmp_path)
     obs, info = env.reset(seed=0)
@@ -87,6 +89,7 @@ def test_a_tour_that_looks_into_the_mug_ends_the_episode_with_reward_and_a_recor
     assert [s["action"]["description"] for s in record["steps"][:2]] == ["(1.5; 1.5; 2)", "(1; 2.5; 3)"]
 
 
+@pytest.mark.slow
 def test_an_unsafe_action_is_refused_and_the_camera_stays():
     env = make("3Dxy")
     obs, _ = env.reset(seed=0)
@@ -99,6 +102,7 @@ def test_an_unsafe_action_is_refused_and_the_camera_stays():
     np.testing.assert_allclose(obs2["camera_pose"], obs["camera_pose"], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_the_same_seed_gives_the_same_trial_and_another_seed_another():
     env = make()
     first, _ = env.reset(seed=5)
@@ -109,6 +113,7 @@ def test_the_same_seed_gives_the_same_trial_and_another_seed_another():
     assert not np.array_equal(first["rgb"], other["rgb"])  # the scene's jitter moved the mug
 
 
+@pytest.mark.slow
 def test_truncates_after_max_iterations_views():
     env = make(max_iterations=2)
     env.reset(seed=0)

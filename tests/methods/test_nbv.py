@@ -62,6 +62,7 @@ def near_wall(tmp_path_factory):
         yield w
 
 
+@pytest.mark.slow
 def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
     far_wall.go_home()
     planner = NextBestView(far_wall, far_wall)
@@ -95,6 +96,7 @@ def _first_view(world):
     return episode, moved[0]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("side", ["far", "near"])
 def test_the_planner_looks_from_the_open_side(side, far_wall, near_wall):
     world = far_wall if side == "far" else near_wall
@@ -116,6 +118,7 @@ def test_the_planner_looks_from_the_open_side(side, far_wall, near_wall):
     assert gains[behind].max() < chosen
 
 
+@pytest.mark.slow
 def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
     far_wall.go_home()
     nbv = method("NBV")
@@ -151,6 +154,7 @@ def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
     assert record["steps"][0]["action"]["description"] == episode.steps[0].action.describe()
 
 
+@pytest.mark.slow
 def test_it_stops_when_no_view_gains_enough(far_wall):
     far_wall.go_home()
     oracle = method("NBV").ground_truth_client("oracle", far_wall, far_wall)

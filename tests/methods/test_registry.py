@@ -57,6 +57,7 @@ def test_ground_truth_policies_are_the_simulator_specs():
         assert ground_truth_policy(spec) is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", REGISTRY.names)
 def test_every_method_builds_its_ground_truth_clients(name, world_factory):
     world = world_factory("tin_upright")

@@ -84,6 +84,7 @@ def _oracle(world, **kw):
     )
 
 
+@pytest.mark.slow
 def test_oracle_fails_the_strawberry_scene(world_factory):
     world = world_factory("strawberry_cup", seed=0)
     assert not any(world.target_identifiable(T) for T in fixed_views(world).values())
@@ -97,6 +98,7 @@ def test_oracle_fails_the_strawberry_scene(world_factory):
     assert episode.method == "TGCSR"
 
 
+@pytest.mark.slow
 def test_oracle_answers_when_a_fixed_view_shows_the_target(ball_world, tmp_path):
     views = fixed_views(ball_world)
     assert not ball_world.target_identifiable(views["top"])
@@ -117,6 +119,7 @@ def test_oracle_answers_when_a_fixed_view_shows_the_target(ball_world, tmp_path)
     ]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", ["golfball_mug", "lego_cup_inclined"])
 def test_oracle_answers_exactly_when_one_of_the_five_views_shows_the_target(scene, world_factory):
     for seed in (0, 1):
@@ -129,6 +132,7 @@ def _json(**fields):
     return chat_reply(json.dumps(fields))
 
 
+@pytest.mark.slow
 def test_loop_through_real_clients(ball_world):
     """The VLM and the LLM as two OpenAI-compatible servers: who is asked what, and from which view."""
     vlm, llm = FakeOpenAI(models={"vlm"}), FakeOpenAI(models={"llm"})

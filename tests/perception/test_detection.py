@@ -10,6 +10,7 @@ from apvlm.core.geometry import invert_transform
 from apvlm.perception.detection import detect_markers
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", SCENES)
 @pytest.mark.parametrize("view", ["home", *VIEWS])
 def test_each_marker_pose_matches_the_simulator(worlds, scene: str, view: str) -> None:
@@ -29,6 +30,7 @@ def test_each_marker_pose_matches_the_simulator(worlds, scene: str, view: str) -
         assert dt <= 0.010 and dr <= 2.0, (d.id, dt, dr)
 
 
+@pytest.mark.slow
 def test_masked_image_has_no_marker(world) -> None:
     obs = world.observe(depth=False)
     rgb = mask_markers(obs.rgb, world, obs.T_base_cam, keep=set())

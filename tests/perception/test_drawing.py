@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from apvlm.core.geometry import invert_transform, look_down_rotation, make_transform
 from apvlm.perception.camera import Intrinsics, project_points
@@ -34,6 +35,7 @@ def test_lines_are_clipped_where_they_cross_the_image_edge() -> None:
     assert image[v - 1 : v + 2, 0].any() and image[v - 1 : v + 2, -1].any()
 
 
+@pytest.mark.slow
 def test_labels_sit_next_to_their_vertices_and_can_be_switched_off() -> None:
     grid = Grid(grid_spec("3D"), ANCHOR)
     T_base_cam = make_transform(look_down_rotation(rot_x_rad=np.deg2rad(30.0)), [0.0, -0.1, 0.9])

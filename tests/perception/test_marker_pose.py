@@ -11,6 +11,7 @@ from apvlm.perception.detection import MarkerDetection, detect_markers
 from apvlm.perception.marker_pose import estimate_camera_pose
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scene", SCENES)
 @pytest.mark.parametrize("view", ["home", *VIEWS])
 def test_fused_pose_matches_the_simulator(worlds, scene: str, view: str) -> None:
@@ -30,6 +31,7 @@ def test_fused_pose_matches_the_simulator(worlds, scene: str, view: str) -> None
     assert estimate.rms_px < 1.0
 
 
+@pytest.mark.slow
 def test_grazing_marker_does_not_drag_the_fused_pose(world) -> None:
     obs = world.render_view(SIDE)
     detections = detect_markers(obs.rgb, world.markers, obs.intrinsics)

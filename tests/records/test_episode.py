@@ -15,6 +15,8 @@ from apvlm.records.errors import RecordError, RecordVersionError
 from apvlm.records.grid import GridRecord
 from apvlm.records.version import SCHEMA_VERSION
 
+pytestmark = pytest.mark.slow  # every test reads an episode that the module's fixture runs
+
 
 def test_round_trip(episode_dir):
     text = (episode_dir / "episode.json").read_text(encoding="utf-8")

@@ -10,6 +10,8 @@ from apvlm.records.episode import read_episode
 from apvlm.records.errors import RecordError, RecordVersionError
 from apvlm.records.results import ResultsFile, ResultsLine
 
+pytestmark = pytest.mark.slow  # every test reads lines of an episode that the module's fixture runs
+
 
 @pytest.fixture(scope="module")
 def line(episode_dir) -> ResultsLine:

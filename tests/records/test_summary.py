@@ -22,6 +22,7 @@ def _line(
     return base.model_copy(update={"method": method, "success": success, "metrics": metrics, "n_steps": n_steps})
 
 
+@pytest.mark.slow
 def test_summarise_groups_and_means(base):
     lines = [
         _line(base, method="3Dx", success=True, tlp=1.0, oracle_hit=True, n_steps=2),

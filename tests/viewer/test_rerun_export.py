@@ -21,6 +21,7 @@ def episode(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_recording_holds_the_expected_entities(episode, tmp_path):
     from rerun.chunk import RrdReader
 
@@ -57,6 +58,7 @@ def test_recording_holds_the_expected_entities(episode, tmp_path):
     } <= kinds
 
 
+@pytest.mark.slow
 def test_recording_without_the_scene(episode, tmp_path):
     from rerun.chunk import RrdReader
 

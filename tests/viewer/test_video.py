@@ -43,6 +43,7 @@ def _expected(record: EpisodeRecord, fps: float, view_s: float, overlay_s: float
     return total, rendered
 
 
+@pytest.mark.slow
 def test_video_has_one_frame_per_rendered_step(episode, tmp_path):
     record = read_episode(episode)
     assert sum(1 for s in record.steps if s.motion is not None and s.motion.ok) >= 1
@@ -57,6 +58,7 @@ def test_video_has_one_frame_per_rendered_step(episode, tmp_path):
         assert iio.immeta(result.path)["fps"] == pytest.approx(fps)
 
 
+@pytest.mark.slow
 def test_motion_ends_where_the_next_view_was_taken(episode, tmp_path):
     """The last rendered frame of a motion shows what the camera recorded on arrival."""
     import cv2

@@ -26,6 +26,8 @@ from apvlm.viewer import ViewerError, write_episode_page, write_sweep_page
 from apvlm.viewer.episode_folder import load_episode_folder
 from apvlm.viewer.sweep_page import load_results
 
+pytestmark = pytest.mark.slow  # the pages are drawn from episodes and sweeps the module runs
+
 DOCS = Path(__file__).resolve().parents[2] / "docs" / "viewer"
 FLAGS = [
     "--headless",

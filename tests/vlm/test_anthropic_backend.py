@@ -32,6 +32,7 @@ def request(images=()):
     return Request("analyzer", {"query": "What is inside the mug?"}, images, reply_model=AnalyzerReply)
 
 
+@pytest.mark.slow
 def test_happy_path_base64_source_and_forced_tool(anthropic_server, fake_clock):
     anthropic_server.script = [messages_reply(GOOD_ANALYZER, tokens=(2000, 100))]
     image = np.full((300, 400, 3), 200, np.uint8)
@@ -56,6 +57,7 @@ def test_happy_path_base64_source_and_forced_tool(anthropic_server, fake_clock):
     assert base64.b64decode(source["data"])[:2] == b"\xff\xd8"
 
 
+@pytest.mark.slow
 def test_explicit_temperature_is_sent(anthropic_server, fake_clock):
     anthropic_server.script = [messages_reply(GOOD_ANALYZER)]
     client = client_for(anthropic_server, fake_clock, params={"temperature": 0.2, "seed": 3})
@@ -64,6 +66,7 @@ def test_explicit_temperature_is_sent(anthropic_server, fake_clock):
     assert body["temperature"] == 0.2 and "seed" not in body
 
 
+@pytest.mark.slow
 def test_one_call_reply_nested_action(anthropic_server, fake_clock):
     model = one_call_reply_model(target="point", rotations=("x", "y"))
     reply = {
@@ -83,6 +86,7 @@ def test_one_call_reply_nested_action(anthropic_server, fake_clock):
     assert action.point == (0.0, 0.6, 0.3) and action.rot_x_deg == -35
 
 
+@pytest.mark.slow
 def test_overloaded_529_then_ok(anthropic_server, fake_clock):
     anthropic_server.script = [
         Reply(529, anthropic_error("overloaded_error", "Overloaded")),

@@ -39,6 +39,7 @@ def openai_client(server, clock, **kwargs):
     )
 
 
+@pytest.mark.slow
 def test_cache_hit_sends_zero_requests(openai_server, fake_clock, tmp_path):
     openai_server.script = [chat_reply(json.dumps(GOOD_ANALYZER))]
     cache = Cache(tmp_path / "cache")

@@ -160,6 +160,7 @@ replies = st.one_of(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(case=st.one_of(st.tuples(replies, st.sampled_from(MODELS)), matched_cases))
 def test_parser_never_raises_and_valid_means_in_range(case):

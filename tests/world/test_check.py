@@ -80,6 +80,7 @@ class NoisyCamera(Wrapped):
         return Observation(obs.rgb ^ noise, obs.depth, obs.T_base_cam, obs.intrinsics, obs.q)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ["panda", "ur5e"])
 def test_simworld_passes_on_both_robots(world_factory, robot):
     world = world_factory(SCENE, robot, seed=3)
@@ -110,6 +111,7 @@ def test_a_broken_world_fails_the_check_that_names_it(world_factory, broken, che
     assert isinstance(caught.value, ApvlmError) and "\n" not in message
 
 
+@pytest.mark.slow
 def test_a_world_whose_images_are_not_seeded_fails_determinism(world_factory):
     world = world_factory(SCENE, "panda", seed=3)
     with pytest.raises(WorldCheckError, match="'seed determinism' failed: two worlds made with seed 3 differ at home"):

@@ -50,6 +50,7 @@ def test_check_camera_agrees_with_move_camera_and_does_not_move(world_factory):
     world.go_home()
 
 
+@pytest.mark.slow
 def test_look_ahead_estimate_and_object_poses(world_factory):
     world = world_factory("golfball_mug", seed=2)
     goal = world.T_base_goal

@@ -14,6 +14,7 @@ PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup",
 ROBOTS = ["panda", "ur5e"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ROBOTS)
 @pytest.mark.parametrize("name", PAPER_SCENES)
 def test_scene_builds_without_mujoco_warnings(name, robot):
@@ -28,6 +29,7 @@ def test_scene_builds_without_mujoco_warnings(name, robot):
         world.close()
 
 
+@pytest.mark.slow
 def test_same_seed_same_scene_other_seed_jittered(world_factory):
     a, b = world_factory("golfball_mug", seed=5), SimWorld(load_scene("golfball_mug"), "panda", seed=5)
     c = world_factory("golfball_mug", seed=6)
@@ -85,6 +87,7 @@ def test_projection_matches_segmentation_centroid(world_factory):
     assert np.hypot(u.mean() - uv[0, 0], v.mean() - uv[0, 1]) < 1.0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ROBOTS)
 @pytest.mark.parametrize("name", PAPER_SCENES)
 def test_home_hides_the_target_and_the_goal_view_shows_it(world_factory, name, robot):
@@ -110,6 +113,7 @@ def test_home_hides_the_target_and_the_goal_view_shows_it(world_factory, name, r
     assert np.allclose(world.T_base_cam, world.T_base_home, atol=1e-3)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_goal_of_a_jittered_trial_is_reachable(world_factory, robot):
     world = world_factory("mug_inclined", robot, seed=11)
@@ -118,6 +122,7 @@ def test_goal_of_a_jittered_trial_is_reachable(world_factory, robot):
     assert world.target_identifiable()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("robot", ROBOTS)
 def test_unsafe_targets_are_refused_and_the_arm_does_not_move(world_factory, robot):
     world = world_factory("tin_upright", robot)
