@@ -11,6 +11,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "as_xyz",
     "euler_xyz_to_matrix",
     "matrix_to_quat",
     "quat_to_matrix",
@@ -89,6 +90,16 @@ def make_transform(R: np.ndarray, t: npt.ArrayLike) -> np.ndarray:
     T[:3, :3] = R
     T[:3, 3] = np.asarray(t, dtype=float)
     return T
+
+
+def as_xyz(point: npt.ArrayLike) -> tuple[float, float, float]:
+    """A point or vector of three numbers (e.g. (3,) [m]) as three Python floats, for frozen records.
+
+    Raises:
+        ValueError: ``point`` does not hold exactly three numbers.
+    """
+    x, y, z = np.asarray(point, dtype=float).reshape(3)
+    return float(x), float(y), float(z)
 
 
 def invert_transform(T: np.ndarray) -> np.ndarray:

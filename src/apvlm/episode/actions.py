@@ -39,7 +39,7 @@ from typing import Literal
 import numpy as np
 
 from apvlm.core.errors import ApvlmError, ConfigError
-from apvlm.core.geometry import look_down_rotation, make_transform
+from apvlm.core.geometry import as_xyz, look_down_rotation, make_transform
 from apvlm.perception.errors import GridError
 from apvlm.perception.grid import Grid, Vertex, grid_spec
 
@@ -209,11 +209,12 @@ def action_from_reply(
         raise ActionError(f"{space.name} takes no actions")
     _check_rotations(space, int(rot_x_deg), int(rot_y_deg))
     nx, ny, nz = grid.shape
+    v: Vertex | None = None  # the named vertex; None for a point
     if space.target == "vertex":
         if vertex is None:
             raise ActionError(f"{space.name} needs a vertex label like {grid.vertices[-1].label}")
         try:
-            v: Vertex = grid.parse_label(vertex)
+            v = grid.parse_label(vertex)
         except GridError as error:
             raise ActionError(str(error)) from None
         coords = np.asarray(v.index, dtype=float)
@@ -229,7 +230,6 @@ def action_from_reply(
                 f"point {coords.round(2).tolist()} is outside the cube: x and y run from 0 to {nx - 1}, "
                 f"z from 0 to {nz - 1}"
             )
-        v = None
     position = _position(space, grid, coords)
     if position[2] < space.min_camera_height - 1e-9:
         raise ActionError(
@@ -238,8 +238,8 @@ def action_from_reply(
         )
     return Action(
         space=space.name,
-        grid_coords=tuple(float(c) for c in coords),
-        position_base=tuple(float(c) for c in position),
+        grid_coords=as_xyz(coords),
+        position_base=as_xyz(position),
         rot_x_deg=int(rot_x_deg),
         rot_y_deg=int(rot_y_deg),
         vertex=v.label if v is not None else None,
@@ -267,7 +267,7 @@ def candidate_actions(space: ActionSpace, grid: Grid, *, point_step: float = 0.5
                 if space.target == "vertex":
                     out.append(action_from_reply(space, grid, vertex=grid.vertex(*c).label, rot_x_deg=rx, rot_y_deg=ry))
                 else:
-                    out.append(action_from_reply(space, grid, point=tuple(c), rot_x_deg=rx, rot_y_deg=ry))
+                    out.append(action_from_reply(space, grid, point=as_xyz(c), rot_x_deg=rx, rot_y_deg=ry))
             except ActionError:
                 continue  # on the table
     return out

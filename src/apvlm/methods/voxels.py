@@ -129,7 +129,8 @@ class VoxelMap:
         self.voxel_size = float(voxel_size)
         self.origin = np.asarray(bounds.lo, dtype=float)
         extent = np.asarray(bounds.hi) - self.origin
-        self.shape: tuple[int, int, int] = tuple(int(n) for n in np.ceil(extent / voxel_size - 1e-9))
+        nx, ny, nz = (int(n) for n in np.ceil(extent / voxel_size - 1e-9))
+        self.shape: tuple[int, int, int] = (nx, ny, nz)
         self.table_height = float(table_height)
         self.max_range = float(max_range)
         self.log_odds_hit = float(log_odds_hit)
@@ -311,8 +312,9 @@ class VoxelMap:
             counts = n_samples[first:last]
             ray = np.repeat(np.arange(first, last), counts)
             start = np.cumsum(counts) - counts
-            k = (np.arange(int(counts.sum()), dtype=np.int32) - np.repeat(start, counts).astype(np.int32))
-            k = k.astype(np.float32) + np.float32(0.5)
+            # sample index within its ray (exact in int32), then the sample's midpoint in steps
+            index = np.arange(int(counts.sum()), dtype=np.int32) - np.repeat(start, counts).astype(np.int32)
+            k = index.astype(np.float32) + np.float32(0.5)
             flat = np.zeros(len(ray), dtype=np.int32)
             inside = np.ones(len(ray), dtype=bool)
             for axis, (n, stride) in enumerate(zip((nx, ny, nz), (ny * nz, nz, 1), strict=True)):
