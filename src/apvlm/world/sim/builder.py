@@ -17,6 +17,7 @@ import cv2
 import mujoco
 import numpy as np
 
+from apvlm.core.errors import ConfigError
 from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.core.geometry import euler_xyz_to_matrix, make_transform, matrix_to_quat, quat_to_matrix
 from apvlm.perception.marker_layout import MarkerLayout, card_size, marker_image
@@ -144,6 +145,9 @@ def _add_environment(spec: mujoco.MjSpec) -> None:
 
 
 def _add_wrist_camera(spec: mujoco.MjSpec, robot: RobotSpec, camera: CameraConfig) -> None:
+    if camera.mount_pos is None or camera.mount_euler_deg is None:
+        raise ConfigError("the wrist camera's mount is not set; fill in the robot's default with "
+                          "apvlm.world.sim.robots.with_mount(camera, robot)")
     body = spec.body(robot.flange_body)
     T_flange_cam = make_transform(euler_xyz_to_matrix(np.deg2rad(camera.mount_euler_deg)), camera.mount_pos)
     T_body_cam = _flange_in_body(spec, robot) @ T_flange_cam
@@ -175,7 +179,7 @@ def build_model(
         robot_mjcf: The robot's MJCF file (see :func:`apvlm.world.sim.models.resolve_model`).
         robot: The robot's spec.
         placement: The posed objects of one trial.
-        camera: The wrist camera, with ``mount_pos`` filled in.
+        camera: The wrist camera, with its mount filled in (:func:`~apvlm.world.sim.robots.with_mount`).
         markers: The marker layout printed on the table.
     """
     spec = mujoco.MjSpec.from_file(str(robot_mjcf))

@@ -18,6 +18,7 @@ import mink
 import mujoco
 import numpy as np
 
+from apvlm.core.errors import ApvlmError
 from apvlm.core.geometry import make_transform, matrix_to_quat, path_length, rotation_angle
 from apvlm.world.sim.builder import BuiltModel, WRIST_SITE
 
@@ -41,6 +42,11 @@ class IKResult:
     position_error: float
     orientation_error: float
     reason: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.ok != (self.reason is None):  # a refusal the planner cannot explain is a bug
+            raise ApvlmError(f"an IK result has a reason exactly when it failed, got ok={self.ok}, "
+                             f"reason={self.reason!r}")
 
 
 @dataclass(frozen=True)
@@ -222,8 +228,8 @@ class MotionPlanner:
     def plan(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> Plan:
         """Check that the camera can go from ``q_start`` to ``T_base_cam``; the path if so."""
         ik = self.solve(T_base_cam, q_start=q_start, rng=rng)
-        if not ik.ok:
-            reason = ik.reason if ik.reason == "unreachable" else f"{ik.reason.replace('collision', 'collision at goal')}"
+        if ik.reason is not None:  # not ok (see IKResult)
+            reason = ik.reason if ik.reason == "unreachable" else ik.reason.replace("collision", "collision at goal")
             return Plan(False, np.empty((0, self.model.nq)), reason, ik)
         direct = self._segment(q_start, ik.q)
         hits = self._first_collision(direct)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apvlm.core.errors import SceneError
 from apvlm.core.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
 from apvlm.core.scene import Scene, SceneObject
 from apvlm.world.sim.objects import ObjectShape, make_shape, support_min_z
@@ -50,14 +51,17 @@ def _rest_on_table(shape: ObjectShape, R: np.ndarray, xy: np.ndarray, z_offset: 
 
 def _inside_pose(content: ObjectShape, host: PlacedObject) -> np.ndarray:
     """Pose of a content object resting on the floor of its (possibly tilted) host."""
+    floor, inner_radius = host.shape.cavity_floor, host.shape.inner_radius
+    if floor is None or inner_radius is None:
+        raise SceneError(f"{host.spec.name!r} is a {host.spec.kind}, which has no cavity to hold an object")
     R_host = host.T_base_obj[:3, :3]
     down_local = R_host.T @ np.array([0.0, 0.0, -1.0])
     lateral = down_local[:2]
     slide = np.zeros(2)
     if np.linalg.norm(lateral) > 1e-6:
-        room = max(0.0, host.shape.inner_radius - content.footprint_radius - _CLEARANCE)
+        room = max(0.0, inner_radius - content.footprint_radius - _CLEARANCE)
         slide = room * lateral / np.linalg.norm(lateral)
-    p_local = np.array([slide[0], slide[1], host.shape.cavity_floor + _CLEARANCE])
+    p_local = np.array([slide[0], slide[1], floor + _CLEARANCE])
     return host.T_base_obj @ make_transform(np.eye(3), p_local)
 
 
