@@ -64,6 +64,11 @@ def test_bad_sweep_files_name_the_field(tmp_path):
     path.write_text(SWEEP.replace("trials = 2", "trials = 0"))
     with pytest.raises(ConfigError, match="trials"):
         load_sweep_file(path)
+    path.write_text(SWEEP + 'modes = ["one-call", "three-call"]\n')
+    with pytest.raises(ConfigError, match=r"modes: unknown mode\(s\) \['three-call'\]; choose from \['two-call', "):
+        load_sweep_file(path)
+    path.write_text(SWEEP + 'modes = ["one-call"]\n')
+    assert {j.mode for j in load_sweep_file(path).jobs()} == {"one-call"}
 
 
 def test_killed_sweep_resumes_to_the_same_records(reference, tmp_path):

@@ -3,7 +3,8 @@ import json
 import numpy as np
 import pytest
 
-from apvlm.episode.loop import AgentConfig, run_episode
+from apvlm.core.errors import ConfigError
+from apvlm.episode.loop import AGENT_MODES, AgentConfig, agent_mode, run_episode
 from apvlm.records.episode import without_timing
 from apvlm.app.run import RunOptions, episode_client, run_one
 from apvlm.methods.registry import method
@@ -139,3 +140,12 @@ def test_agent_and_oracle_use_only_the_protocols_and_the_agent_never_the_truth(s
         assert {"observe", "move_camera", "check_camera", "markers", "T_base_cam"} <= world.used
         assert {"target_pixels", "answerable_pixels"} <= truth.used
         assert scoring.used == {"scene", "T_base_goal"}  # the loop reads the truth only to score
+
+
+def test_agent_modes_are_the_two_of_the_paper_and_others_are_refused():
+    assert AGENT_MODES == ("two-call", "one-call")
+    assert [agent_mode(m) for m in AGENT_MODES] == list(AGENT_MODES)
+    with pytest.raises(ConfigError, match="mode must be 'two-call' or 'one-call', not 'three-call'"):
+        agent_mode("three-call")
+    with pytest.raises(ConfigError, match="not 'three-call'"):
+        AgentConfig(mode="three-call")  # as from a CLI flag or a file

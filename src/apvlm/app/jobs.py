@@ -31,17 +31,20 @@ import functools
 import hashlib
 import re
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from apvlm.app.worlds import ROBOTS
 from apvlm.core.errors import ConfigError
 from apvlm.core.scene import packaged_scenes
+from apvlm.episode.loop import AGENT_MODES, AgentMode, agent_mode
 from apvlm.methods.registry import REGISTRY, Registry
 
-__all__ = ["Job", "PROTOCOLS", "SweepSpec", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
+__all__ = ["Job", "ProtocolSpec", "PROTOCOLS", "SweepSpec", "protocol_jobs", "sweep_jobs", "load_sweep_file"]
 
 
 @dataclass(frozen=True, order=True)
@@ -53,7 +56,7 @@ class Job:
     method: str
     vlm: str
     seed: int
-    mode: str = "two-call"
+    mode: AgentMode = "two-call"
     llm: str | None = None  # TGCSR's language model, when not the VLM itself
 
     @property
@@ -85,7 +88,16 @@ def scene_digest(scene: str) -> str:
         return "missing"
 
 
-PROTOCOLS: dict[str, dict[str, object]] = {
+class ProtocolSpec(TypedDict):
+    """One paper protocol: the grid it runs, with the VLM the user gives."""
+
+    robots: list[str]
+    scenes: list[str]
+    methods: list[str]
+    trials: int
+
+
+PROTOCOLS: dict[str, ProtocolSpec] = {
     "table1": {"robots": ["ur5e"], "scenes": ["tin_upright", "mug_inclined"],
                "methods": list(REGISTRY.names_of("ap-vlm")), "trials": 10},
     "exp2": {"robots": ["panda"], "scenes": ["golfball_mug", "strawberry_cup", "lego_cup_inclined"],
@@ -115,18 +127,22 @@ class SweepSpec(BaseModel):
     @classmethod
     def _known(cls, value: list[str], info: ValidationInfo) -> list[str]:
         registry = _registry(info.context)
-        allowed = {"robots": list(ROBOTS), "methods": list(registry.names), "modes": ["two-call", "one-call"]}
-        choices = allowed[info.field_name]
+        allowed: dict[str, list[str]] = {"robots": list(ROBOTS), "methods": list(registry.names),
+                                         "modes": list(AGENT_MODES)}
+        field = info.field_name
+        if field is None:  # pydantic names the field of every field validator
+            raise ValueError("_known validates fields only")
+        choices = allowed[field]
         bad = [v for v in value if v not in choices]
         if bad:
-            raise ValueError(f"unknown {info.field_name[:-1]}(s) {bad}; choose from {choices}")
+            raise ValueError(f"unknown {field[:-1]}(s) {bad}; choose from {choices}")
         return value
 
     def jobs(self, *, registry: Registry = REGISTRY) -> list[Job]:
         """The sweep's jobs; ``registry`` is the one the file was validated against."""
         return sweep_jobs(scenes=self.scenes, robots=self.robots, methods=self.methods, vlms=self.vlms,
-                          modes=self.modes, trials=self.trials, base_seed=self.base_seed, llm=self.llm,
-                          registry=registry)
+                          modes=[agent_mode(m) for m in self.modes], trials=self.trials, base_seed=self.base_seed,
+                          llm=self.llm, registry=registry)
 
 
 def _registry(context: object) -> Registry:
@@ -134,7 +150,8 @@ def _registry(context: object) -> Registry:
     return registry if registry is not None else REGISTRY
 
 
-def sweep_jobs(*, scenes, robots, methods, vlms, trials: int, modes=("two-call",), base_seed: int = 0,
+def sweep_jobs(*, scenes: Sequence[str], robots: Sequence[str], methods: Sequence[str], vlms: Sequence[str],
+               trials: int, modes: Sequence[AgentMode] = ("two-call",), base_seed: int = 0,
                llm: str | None = None, registry: Registry = REGISTRY) -> list[Job]:
     """The full grid, in a stable order (scene, robot, method, vlm, mode, trial).
 
@@ -154,7 +171,7 @@ def protocol_jobs(name: str, *, vlm: str, trials: int | None = None, base_seed: 
         raise ConfigError(f"unknown protocol {name!r}; choose one of {sorted(PROTOCOLS)}")
     p = PROTOCOLS[name]
     return sweep_jobs(scenes=p["scenes"], robots=p["robots"], methods=p["methods"], vlms=[vlm],
-                      trials=trials if trials is not None else int(p["trials"]), base_seed=base_seed, llm=llm)
+                      trials=trials if trials is not None else p["trials"], base_seed=base_seed, llm=llm)
 
 
 def load_sweep_file(path: str | Path, *, registry: Registry = REGISTRY) -> SweepSpec:

@@ -151,12 +151,13 @@ def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int
         raise ConfigError("the ray executor needs Ray: pip install 'apvlm[ray]'") from None
     started_here = not ray.is_initialized()
     if started_here:
-        ray.init(address=address, include_dashboard=False, log_to_driver=False,
-                 **({} if address else {"num_cpus": max(1, workers)}))
+        # a cluster's size is its own; locally Ray gets one CPU per worker
+        ray.init(address=address, num_cpus=None if address else max(1, workers), include_dashboard=False,
+                 log_to_driver=False)
     remote = ray.remote(num_cpus=1)(_safe_run)
     try:
         queue = list(jobs)
-        pending = []
+        pending: list[ray.ObjectRef | ray.ObjectRefGenerator] = []  # what ray.wait hands back
         limit = 2 * max(1, workers)
         jobs_of = {}
         while queue or pending:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 
@@ -39,7 +39,8 @@ from apvlm.episode.actions import (
     candidate_actions,
     make_grid,
 )
-from apvlm.core.errors import ConfigError
+from apvlm.core.errors import ApvlmError, ConfigError
+from apvlm.core.geometry import as_xyz
 from apvlm.episode.metrics import episode_metrics
 from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
@@ -51,6 +52,9 @@ from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import Observation, World
 
 __all__ = [
+    "AgentMode",
+    "AGENT_MODES",
+    "agent_mode",
     "AgentConfig",
     "Step",
     "Episode",
@@ -58,6 +62,20 @@ __all__ = [
     "run_episode",
     "reply_models",
 ]
+
+
+AgentMode = Literal["two-call", "one-call"]
+"""How the agent asks: analyzer and policy in two calls per view, or both in one call."""
+
+AGENT_MODES: tuple[AgentMode, ...] = get_args(AgentMode)
+
+
+def agent_mode(name: str) -> AgentMode:
+    """``name`` as an :data:`AgentMode`; :class:`ConfigError` naming the choices otherwise."""
+    for mode in AGENT_MODES:
+        if mode == name:
+            return mode
+    raise ConfigError(f"mode must be 'two-call' or 'one-call', not {name!r}")
 
 
 @dataclass(frozen=True)
@@ -76,7 +94,7 @@ class AgentConfig:
     """
 
     action_space: str = "3Dx"
-    mode: Literal["two-call", "one-call"] = "two-call"
+    mode: AgentMode = "two-call"
     max_iterations: int = 10
     confidence_threshold: float = 0.7
     max_reasks: int = 2
@@ -89,8 +107,7 @@ class AgentConfig:
             raise ConfigError(f"max_reasks must be at least 0, got {self.max_reasks}")
         if self.confidence_threshold < 0:
             raise ConfigError(f"confidence_threshold must not be negative, got {self.confidence_threshold}")
-        if self.mode not in ("two-call", "one-call"):
-            raise ConfigError(f"mode must be 'two-call' or 'one-call', not {self.mode!r}")
+        agent_mode(self.mode)  # a mode from outside the type checker (a CLI flag, a file)
         if self.on_refused not in ("reask", "nearest"):
             raise ConfigError(f"on_refused must be 'reask' or 'nearest', not {self.on_refused!r}")
 
@@ -260,9 +277,15 @@ class _Agent:
 
     # -- actions --------------------------------------------------------------------------------
 
+    def _moving_grid(self) -> Grid:
+        """The grid actions are taken on; only a space that moves has one, and only it acts."""
+        if self.grid is None:
+            raise ApvlmError(f"{self.space.name} takes no actions, so it has no grid to act on")
+        return self.grid
+
     def _to_action(self, reply) -> Action:
         return action_from_reply(
-            self.space, self.grid,
+            self.space, self._moving_grid(),
             vertex=getattr(reply, "vertex", None),
             point=getattr(reply, "point", None),
             rot_x_deg=getattr(reply, "rot_x_deg", 0),
@@ -271,7 +294,7 @@ class _Agent:
 
     def _nearest_reachable(self, wanted: Action) -> Action | None:
         here = np.asarray(wanted.position_base)
-        pool = sorted(candidate_actions(self.space, self.grid),
+        pool = sorted(candidate_actions(self.space, self._moving_grid()),
                       key=lambda a: float(np.linalg.norm(np.asarray(a.position_base) - here)))
         for action in pool[:25]:
             if self.knowledge.revisits(action) is None and self.world.check_camera(action.camera_pose()).ok:
@@ -392,6 +415,8 @@ class _Agent:
     def _enhance(self, step: Step) -> None:
         """The Enhanced Observation of the step's view: the grid drawn over it."""
         obs = step.observation
+        if self.observer is None:
+            raise ApvlmError(f"{self.space.name} has no grid to draw over the view")
         eo = self.observer.observe(
             obs.rgb, obs.intrinsics, obs.T_base_cam, labels=self.space.labels,
             camera_position_base=obs.T_base_cam[:3, 3], visited_vertex_ids=self._visited_vertex_ids(),
@@ -414,7 +439,7 @@ class _Agent:
         self.knowledge.add(Visit(
             step=step.index,
             where=arrived_by.describe() if arrived_by else fragment("knowledge_home"),
-            position_base=tuple(float(c) for c in obs.T_base_cam[:3, 3]),
+            position_base=as_xyz(obs.T_base_cam[:3, 3]),
             rot_x_deg=arrived_by.rot_x_deg if arrived_by else 0,
             rot_y_deg=arrived_by.rot_y_deg if arrived_by else 0,
             answerable=analysis.answerable if analysis else None,
