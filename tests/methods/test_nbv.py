@@ -1,10 +1,12 @@
 """The information-gain next-best-view baseline on scenes with a wall hiding one side of the target."""
 
+import dataclasses
 import json
 
 import numpy as np
 import pytest
 
+from apvlm.core.errors import ConfigError
 from apvlm.episode.loop import AgentConfig
 from apvlm.methods.registry import method
 from apvlm.methods.nbv import NBVConfig, NextBestView, region_of_interest, run_nbv
@@ -145,3 +147,25 @@ def test_region_is_the_host_container(world_factory):
     for p in (rim_centre, ball, mug.T_base_obj[:3, 3]):
         assert np.all(p >= np.asarray(roi.lo) - 1e-9) and np.all(p <= np.asarray(roi.hi) + 1e-9)
     assert roi.lo[2] >= 0.0
+
+
+class _WithoutDepth:
+    """A world whose camera gives colour only, as an RGB camera on a real arm would."""
+
+    def __init__(self, world):
+        self._world = world
+
+    def __getattr__(self, name):
+        return getattr(self._world, name)
+
+    def observe(self):
+        return dataclasses.replace(self._world.observe(), depth=None)
+
+
+def test_a_world_without_depth_and_a_space_without_views_are_config_errors(far_wall):
+    far_wall.go_home()
+    oracle = method("NBV").ground_truth_client("oracle", far_wall, far_wall)
+    with pytest.raises(ConfigError, match="NBV fuses depth images"):
+        run_nbv(_WithoutDepth(far_wall), oracle, NBVConfig(), query=far_wall.scene.query, truth=far_wall)
+    with pytest.raises(ConfigError, match="NAP has none"):
+        NextBestView(far_wall, far_wall, NBVConfig(action_space="NAP"))

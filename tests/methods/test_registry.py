@@ -66,6 +66,13 @@ def test_every_method_builds_its_ground_truth_clients(name, world_factory):
         client.transport.close()
 
 
+def test_a_ground_truth_backend_is_built_only_with_its_own_send(world_factory):
+    from apvlm.methods.ground_truth import GroundTruthBackend
+
+    with pytest.raises(TypeError, match="abstract method '?send"):  # its client would fail every call
+        GroundTruthBackend("oracle", world_factory("tin_upright"))
+
+
 def test_cli_choices_are_the_registry_names():
     from apvlm.app.worlds import ROBOTS
     from apvlm.cli.main import _parser

@@ -16,14 +16,22 @@ Neither is a VLM and neither is ever named like one: they read the simulator's g
 
 from __future__ import annotations
 
+import json
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
 
+from apvlm.core.geometry import as_xyz
 from apvlm.episode.actions import Action, ActionSpace, candidate_actions
 from apvlm.perception.camera import project_points
 from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
+from apvlm.vlm import VLMClient
+from apvlm.vlm.call_record import Outcome
+from apvlm.vlm.conversation import Conversation, RawReply
+from apvlm.vlm.retry import Failure
+from apvlm.vlm.usage import Price, PriceTable
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import World
 
@@ -121,11 +129,12 @@ class RandomPolicy:
         return Choice(None, "random: no reachable unvisited candidate found")
 
 
-class GroundTruthBackend:
+class GroundTruthBackend(ABC):
     """What every backend answered from the simulator shares (the ``oracle`` and ``random`` specs).
 
-    Subclasses implement ``send``. There is no key, nothing to retry and nothing to pay: the
-    client built by :meth:`client` prices the backend's calls at zero.
+    A :class:`~apvlm.vlm.conversation.Transport` once a subclass implements ``send``. There is
+    no key, nothing to retry and nothing to pay: the client built by :meth:`client` prices the
+    backend's calls at zero.
 
     Args:
         kind: ``oracle`` or ``random``.
@@ -142,11 +151,13 @@ class GroundTruthBackend:
         self.model = "ground-truth" if kind == "oracle" else "uniform"
         self.truth = truth
 
-    def client(self):
-        """A :class:`~apvlm.vlm.VLMClient` for this backend, at zero cost."""
-        from apvlm.vlm import VLMClient
-        from apvlm.vlm.usage import Price, PriceTable
+    @abstractmethod
+    def send(self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict,
+             timeout_s: float) -> RawReply:
+        """The reply to one request, answered from ground truth (the transport's ``send``)."""
 
+    def client(self) -> VLMClient:
+        """A :class:`~apvlm.vlm.VLMClient` for this backend, at zero cost."""
         return VLMClient(self, prices=PriceTable({self.model: Price(0.0, 0.0)}, as_read_on="not applicable: no API"))
 
     def close(self) -> None:
@@ -155,10 +166,7 @@ class GroundTruthBackend:
     def preflight(self, *, timeout_s: float) -> None:
         return None
 
-    def classify(self, exc: Exception):
-        from apvlm.vlm.call_record import Outcome
-        from apvlm.vlm.retry import Failure
-
+    def classify(self, exc: Exception) -> Failure:
         return Failure(outcome=Outcome.INTERNAL_ERROR, message=f"{type(exc).__name__}: {exc}", retryable=False)
 
 
@@ -198,15 +206,15 @@ class GroundTruthTransport(GroundTruthBackend):
                             else RandomPolicy(self.world, self.space, self._grid, self._rng))
         return self._policy
 
-    def _action(self) -> dict | None:
+    def _action(self) -> dict[str, object] | None:
         here = self.world.T_base_cam
-        self._seen.add(Visit(len(self._seen.visits), "here", tuple(float(c) for c in here[:3, 3]),
+        self._seen.add(Visit(len(self._seen.visits), "here", as_xyz(here[:3, 3]),
                              *_rotations_of(here)))
         choice = self.policy.choose(self._seen) if self.policy is not None else Choice(None, "no action space")
         if choice.action is None:
             return None
         a = choice.action
-        out: dict = {"reasoning": choice.reasoning}
+        out: dict[str, object] = {"reasoning": choice.reasoning}
         if self.space.target == "vertex":
             out["vertex"] = a.vertex
         else:
@@ -217,13 +225,10 @@ class GroundTruthTransport(GroundTruthBackend):
             out["rot_y_deg"] = a.rot_y_deg
         return out
 
-    def send(self, conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float):
-        import json
-
-        from apvlm.vlm.conversation import RawReply
-
+    def send(self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict,
+             timeout_s: float) -> RawReply:
         properties = schema.get("properties", {})
-        reply: dict = {}
+        reply: dict[str, object] = {}
         if "answerable" in properties:
             answerable, answer, confidence, reasoning = self.analyzer.analyze()
             reply.update(answerable=answerable, answer=answer, confidence=confidence, reasoning=reasoning)

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apvlm.core.errors import ConfigError
 from apvlm.episode.actions import Action, action_space, candidate_actions, make_grid
 from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.methods.voxels import Box, VoxelMap, ray_box_interval
@@ -187,6 +188,9 @@ class NextBestView:
         self.roi_cells = int(self.map.cells_in(self.roi).size)
         space = action_space(config.action_space)
         grid = make_grid(space, world.markers.reference.T_base_marker)
+        if grid is None:
+            raise ConfigError(f"NBV scores the candidate views of an action space, and {space.name} has none; "
+                              "choose one that moves the camera (e.g. 3Dx)")
         inside = [a for a in candidate_actions(space, grid, point_step=config.point_step)
                   if world.bounds.contains(np.asarray(a.position_base))]
         self.candidates = inside
@@ -245,6 +249,10 @@ def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVCon
         The episode, recorded like AP-VLM's (its ``method`` is ``NBV``); termination
         ``answered``, ``max_iterations``, ``no_gain`` (no candidate reveals enough) or
         ``no_reachable_view``.
+
+    Raises:
+        ConfigError: The action space has no candidate views (NAP), or the world's camera gives
+            no depth.
     """
     planner = NextBestView(world, truth, config)
     steps: list[Step] = []
@@ -256,6 +264,9 @@ def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVCon
     for t in range(config.max_iterations):
         step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
         steps.append(step)
+        if obs.depth is None:
+            raise ConfigError("NBV fuses depth images, and the world's camera gives none (its observations "
+                              "have depth None); use a world with a depth camera")
         planner.integrate(obs.depth, obs.T_base_cam)
         record = analyzer_client.complete(Request("analyzer", {"query": query}, [(obs.rgb, "Current camera view")],
                                                   reply_model=AnalyzerReply))

@@ -41,6 +41,7 @@ from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.core.geometry import look_at_rotation, make_transform
 from apvlm.methods.ground_truth import GroundTruthBackend
 from apvlm.vlm import CallRecord, Request, VLMClient
+from apvlm.vlm.conversation import Conversation, RawReply
 from apvlm.vlm.replies import AnalyzerReply, ReplyModel
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import HOME_POSITION, World, home_pose
@@ -216,6 +217,7 @@ def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig
                                         [(top.rgb, "The top camera's image")], reply_model=TGCSRDescription))
     described = record.reply_as(TGCSRDescription)
     context = [f"[top camera] Scene description: {described.description if described else '(no description)'}"]
+    views_used: set[ViewName] = {"top"}
     step.outcome = "described" if described else f"no_description: describe call {record.outcome}"
     step.attempts.append(context[0])
     for round_ in range(1, config.max_rounds + 1):
@@ -239,10 +241,11 @@ def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig
                                              "view_description": texts[asked.view]},
                                             [(view.rgb, f"The {asked.view} camera's image")],
                                             reply_model=TGCSRViewAnswer))
-        answer = record.reply_as(TGCSRViewAnswer)
+        view_answer = record.reply_as(TGCSRViewAnswer)
         line = (f"[{asked.view} camera] Q: {asked.question} A: "
-                + (answer.answer if answer else f"(no answer: {record.outcome})"))
+                + (view_answer.answer if view_answer else f"(no answer: {record.outcome})"))
         context.append(line)
+        views_used.add(asked.view)
         step.attempts.append(line)
         step.outcome = f"asked the {asked.view} camera"
 
@@ -277,7 +280,7 @@ def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig
         best_guess=answer,
         extra_metrics={
             "llm_calls": sum(1 for s in steps for c in s.calls if c.prompt_name in ("tgcsr_question", "tgcsr_final")),
-            "views_used": len({_CONTEXT_TAG.match(line).group(1) for line in context}),
+            "views_used": len(views_used),
         },
     )
 
@@ -319,12 +322,12 @@ class TGCSRGroundTruth(GroundTruthBackend):
         where = f" inside the {target.inside}" if target.inside else ""
         return f"a {self.truth.scene.answers[0]}{where}"
 
-    def send(self, conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float):
-        from apvlm.vlm.conversation import RawReply
-
+    def send(self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict,
+             timeout_s: float) -> RawReply:
         text = conversation[0].text
         asked = set(_CONTEXT_TAG.findall(text))
         seen = sorted(v for v in asked if self.shows_target(v))
+        reply: dict[str, object]
         if schema_name == "TGCSRDescription":
             pixels = self.truth.visible_pixels(self.views["top"])
             names = [f"a {self.truth.scene.object(n).kind} ({n})" for n, px in pixels.items()
