@@ -105,12 +105,19 @@ def test_truncates_after_max_iterations_views():
     assert truncated and not terminated and info["metrics"]["iterations"] == 2
 
 
-def test_step_before_reset_and_a_bad_space_are_clear_errors():
+def test_step_before_reset_or_after_close_and_a_bad_space_are_clear_errors():
     from apvlm.core.errors import ConfigError
 
     env = make()
     with pytest.raises(gymnasium.error.ResetNeeded):
         env.unwrapped.step(0)
+    env.close()
+    env = make()
+    env.reset(seed=0)
+    env.close()
+    with pytest.raises(gymnasium.error.ResetNeeded, match="closed"):
+        env.unwrapped.step({"point": np.array([1.5, 1.5, 2], np.float32), "rot_x": 1})
+    env.reset(seed=0)  # reset opens a new world
     env.close()
     with pytest.raises(ConfigError, match="takes one of the AP-VLM action spaces .* not the baseline 'TGCSR'"):
         make("TGCSR")

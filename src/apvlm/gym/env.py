@@ -40,6 +40,7 @@ from apvlm.methods.registry import REGISTRY
 from apvlm.perception.observer import EnhancedObserver
 from apvlm.records.episode import write_episode
 from apvlm.vlm.replies import AnalyzerReply
+from apvlm.world.ground_truth import WorldWithTruth
 
 __all__ = ["ActivePerceptionEnv"]
 
@@ -77,10 +78,10 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         self.record_dir = Path(record_dir) if record_dir is not None else None
         self._scene = load_scene(scene)
         self._robot = robot
-        self._world: Any = None
+        self._world: WorldWithTruth | None = None
         self._episodes = 0
         self._open_world(seed=None)
-        camera = self._world.intrinsics
+        camera = self._sim.intrinsics
         image = spaces.Box(0, 255, (camera.height, camera.width, 3), np.uint8)
         self.observation_space = spaces.Dict({
             "rgb": image,
@@ -109,7 +110,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         self._open_world(seed=trial)
         self._trial = trial
         self._steps: list[Step] = []
-        self._trajectory = [self._world.T_base_cam[:3, 3].copy()]
+        self._trajectory = [self._sim.T_base_cam[:3, 3].copy()]
         self._step = self._look(index=0)
         return self._observation(), self._info(action="home", refusal=None)
 
@@ -127,7 +128,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
                 wanted, refusal = None, f"invalid action: {error}"
             if wanted is not None:
                 description = wanted.describe()
-                motion = self._world.move_camera(wanted.camera_pose())
+                motion = self._sim.move_camera(wanted.camera_pose())
                 step.attempts.append(f"{description}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
                 if motion.ok:
                     step.action, step.outcome = wanted, "moved"
@@ -140,10 +141,10 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
                 step.outcome = f"no_action: {refusal}"
         if not self.space.moves:  # the analyzer's verdict at home is final
             terminated, truncated = True, False
-            step.outcome = "answered" if step.analysis.answerable else "no_active_perception"
+            step.outcome = "answered" if self._verdict.answerable else "no_active_perception"
         else:
             self._step = step = self._look(index=step.index + 1)
-            terminated = bool(step.analysis.answerable)
+            terminated = bool(self._verdict.answerable)
             truncated = not terminated and step.index >= self.config.max_iterations - 1
             if terminated:
                 step.outcome = "answered"
@@ -151,8 +152,8 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
                 step.outcome = "max_iterations"
         info = self._info(action=description, refusal=refusal)
         if (terminated or truncated) and self.record_dir is not None:
-            info["record"] = self._write_record()
-        return self._observation(), float(self._step.analysis.answerable and terminated), terminated, truncated, info
+            info["record"] = self._write_record(self.record_dir)
+        return self._observation(), float(self._verdict.answerable and terminated), terminated, truncated, info
 
     def render(self) -> np.ndarray | None:
         """The overlay of the current view (``rgb_array``), or None without a render mode."""
@@ -167,23 +168,31 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
 
     # -- internals -------------------------------------------------------------------------------
 
+    @property
+    def _sim(self) -> WorldWithTruth:
+        """The open world; :meth:`close` closes it and :meth:`reset` opens a new one."""
+        if self._world is None:
+            raise gymnasium.error.ResetNeeded("the environment is closed; call reset() before step()")
+        return self._world
+
     def _open_world(self, *, seed: int | None) -> None:
         self.close()
-        self._world = make_world(self._scene, self._robot, seed=seed)
-        self.grid = make_grid(self.space, self._world.markers.reference.T_base_marker)
+        self._world = world = make_world(self._scene, self._robot, seed=seed)
+        self.grid = make_grid(self.space, world.markers.reference.T_base_marker)
         self._mapping = ActionMapping(self.space, self.grid)
-        self._observer = EnhancedObserver(self._world.markers, self.grid) if self.grid is not None else None
+        self._observer = EnhancedObserver(world.markers, self.grid) if self.grid is not None else None
 
     def _look(self, *, index: int) -> Step:
         """The view from where the camera is, with the ground-truth verdict and the grid drawn."""
-        observation = self._world.observe()
+        observation = self._sim.observe()
         step = Step(index=index, T_base_cam=observation.T_base_cam, observation=observation)
-        pixels, need = self._world.target_pixels(), self._world.answerable_pixels
+        pixels, need = self._sim.target_pixels(), self._sim.answerable_pixels
         answerable = pixels >= need
         self._pixels = pixels
-        step.analysis = AnalyzerReply(answerable=answerable, answer=self._scene.answers[0] if answerable else "",
-                                      confidence=1.0 if answerable else 0.0,
-                                      reasoning=f"ground truth: target covers {pixels} px (need {need})")
+        # kept as well as on the step: the current view's verdict, never None
+        self._verdict = step.analysis = AnalyzerReply(
+            answerable=answerable, answer=self._scene.answers[0] if answerable else "",
+            confidence=1.0 if answerable else 0.0, reasoning=f"ground truth: target covers {pixels} px (need {need})")
         if self._observer is not None:
             eo = self._observer.observe(observation.rgb, observation.intrinsics, observation.T_base_cam,
                                         labels=self.space.labels, camera_position_base=observation.T_base_cam[:3, 3])
@@ -201,23 +210,24 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
                 "camera_pose": np.array(step.T_base_cam, dtype=np.float64), "step": step.index}
 
     def _info(self, *, action: str, refusal: str | None) -> dict[str, Any]:
-        pixels, need = self._pixels, self._world.answerable_pixels  # of the current view
+        pixels, need = self._pixels, self._sim.answerable_pixels  # of the current view
         return {"answerable": pixels >= need, "target_pixels": pixels, "answerable_pixels": need,
                 "action": action, "refusal": refusal,
-                "metrics": episode_metrics(np.asarray(self._trajectory), self._steps, T_base_final=self._world.T_base_cam,
-                                           T_base_goal=self._world.T_base_goal)}
+                "metrics": episode_metrics(np.asarray(self._trajectory), self._steps, T_base_final=self._sim.T_base_cam,
+                                           T_base_goal=self._sim.T_base_goal)}
 
     def _episode(self) -> Episode:
-        last = self._steps[-1]
+        last = self._steps[-1]  # the current step: its verdict is self._verdict
         answered = last.outcome == "answered"
-        return conclude(self._world, self._world, query=self._scene.query, method=self.space.name, config=self.config,
+        world = self._sim
+        return conclude(world, world, query=self._scene.query, method=self.space.name, config=self.config,
                         steps=self._steps,
                         trajectory=np.asarray(self._trajectory), termination=last.outcome,
-                        answer=last.analysis.answer if answered else "",
-                        confidence=last.analysis.confidence if answered else 0.0, grid=self.grid)
+                        answer=self._verdict.answer if answered else "",
+                        confidence=self._verdict.confidence if answered else 0.0, grid=self.grid)
 
-    def _write_record(self) -> str:
-        folder = self.record_dir / f"episode_{self._episodes:03d}"
+    def _write_record(self, record_dir: Path) -> str:
+        folder = record_dir / f"episode_{self._episodes:03d}"
         self._episodes += 1
         meta = {"scene": self._scene.name, "robot": self._robot, "vlm": "gymnasium-policy", "seed": self._trial,
                 "answers": list(self._scene.answers), "llm": None}
