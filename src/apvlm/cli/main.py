@@ -137,8 +137,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         from apvlm.app.estimate import estimate_cost
         from apvlm.records.results import ResultsFile
 
-        done = ResultsFile(Path(args.out) / "results.jsonl").done_keys()
-        todo = [j for j in jobs if j.key not in done]
+        done_keys = ResultsFile(Path(args.out) / "results.jsonl").done_keys()
+        todo = [j for j in jobs if j.key not in done_keys]
         print(f"apvlm eval --dry-run: {len(jobs)} episodes, {len(jobs) - len(todo)} already done in {args.out}")
         for e in estimate_cost(todo):
             cost = ("no price for this model (see apvlm.vlm.usage)" if e.low_usd is None
@@ -193,7 +193,8 @@ def _cmd_report(args: argparse.Namespace) -> int:
     written = write_report(folder)
     for kind in ("markdown", "csv", "latex"):
         print(f"{kind}: {written[kind]}")
-    for plot in written["plots"]:
+    plots = written["plots"]  # typed Path | list[Path] like every entry; "plots" is the list
+    for plot in plots if isinstance(plots, list) else [plots]:
         print(f"plot: {plot}")
     print(f"page: {write_sweep_page(folder)}")
     return 0

@@ -172,7 +172,7 @@ def overlay_command(args: argparse.Namespace) -> int:
     layout = load_layout(args.markers)
     observer = EnhancedObserver(layout, grid_spec(args.grid))
     eo = observer.observe(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), intrinsics, None, labels=not args.no_labels)
-    if eo.source == "none":
+    if eo.projection is None:  # source "none": no pose to draw the grid with
         raise NoMarkerError(
             f"{args.image}: no marker of {args.markers} ({layout.dictionary}, ids "
             f"{[m.id for m in layout.markers]}) found; check the dictionary and that markers are in view"
