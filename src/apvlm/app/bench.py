@@ -33,9 +33,13 @@ def bench(robot: str, repeats: int = 30) -> dict:
     build_ms = median_ms(lambda: make_world(scene, robot).close(), 3)
     world = make_world(scene, robot)
     rng = np.random.default_rng(0)
-    targets = [make_transform(look_down_rotation(rot_x_rad=rng.uniform(-0.6, 0.6)),
-                              [rng.uniform(-0.25, 0.25), rng.uniform(0.2, 0.6), rng.uniform(0.25, 0.5)])
-               for _ in range(repeats)]
+    targets = [
+        make_transform(
+            look_down_rotation(rot_x_rad=rng.uniform(-0.6, 0.6)),
+            [rng.uniform(-0.25, 0.25), rng.uniform(0.2, 0.6), rng.uniform(0.25, 0.5)],
+        )
+        for _ in range(repeats)
+    ]
     it = iter(targets * 3)
     result = {
         "robot": robot,

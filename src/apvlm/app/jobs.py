@@ -69,12 +69,18 @@ class Job:
         vlm = re.sub(r"[^A-Za-z0-9._-]+", "-", self.vlm).strip("-")
         scene = re.sub(r"[^A-Za-z0-9._-]+", "-", Path(self.scene).stem)
         llm = "" if self.llm is None else "+llm-" + re.sub(r"[^A-Za-z0-9._-]+", "-", self.llm).strip("-")
-        return (f"{scene}-{scene_digest(self.scene)}__{self.robot}__{self.method}__{vlm}{llm}__{self.mode}"
-                f"__s{self.seed}")
+        return f"{scene}-{scene_digest(self.scene)}__{self.robot}__{self.method}__{vlm}{llm}__{self.mode}__s{self.seed}"
 
     def as_dict(self) -> dict[str, object]:
-        return {"scene": self.scene, "robot": self.robot, "method": self.method, "vlm": self.vlm,
-                "seed": self.seed, "mode": self.mode, "llm": self.llm}
+        return {
+            "scene": self.scene,
+            "robot": self.robot,
+            "method": self.method,
+            "vlm": self.vlm,
+            "seed": self.seed,
+            "mode": self.mode,
+            "llm": self.llm,
+        }
 
 
 @functools.lru_cache(maxsize=256)
@@ -98,10 +104,18 @@ class ProtocolSpec(TypedDict):
 
 
 PROTOCOLS: dict[str, ProtocolSpec] = {
-    "table1": {"robots": ["ur5e"], "scenes": ["tin_upright", "mug_inclined"],
-               "methods": list(REGISTRY.names_of("ap-vlm")), "trials": 10},
-    "exp2": {"robots": ["panda"], "scenes": ["golfball_mug", "strawberry_cup", "lego_cup_inclined"],
-             "methods": ["3Dx", "TGCSR"], "trials": 5},
+    "table1": {
+        "robots": ["ur5e"],
+        "scenes": ["tin_upright", "mug_inclined"],
+        "methods": list(REGISTRY.names_of("ap-vlm")),
+        "trials": 10,
+    },
+    "exp2": {
+        "robots": ["panda"],
+        "scenes": ["golfball_mug", "strawberry_cup", "lego_cup_inclined"],
+        "methods": ["3Dx", "TGCSR"],
+        "trials": 5,
+    },
 }
 
 
@@ -127,8 +141,11 @@ class SweepSpec(BaseModel):
     @classmethod
     def _known(cls, value: list[str], info: ValidationInfo) -> list[str]:
         registry = _registry(info.context)
-        allowed: dict[str, list[str]] = {"robots": list(ROBOTS), "methods": list(registry.names),
-                                         "modes": list(AGENT_MODES)}
+        allowed: dict[str, list[str]] = {
+            "robots": list(ROBOTS),
+            "methods": list(registry.names),
+            "modes": list(AGENT_MODES),
+        }
         field = info.field_name
         if field is None:  # pydantic names the field of every field validator
             raise ValueError("_known validates fields only")
@@ -140,9 +157,17 @@ class SweepSpec(BaseModel):
 
     def jobs(self, *, registry: Registry = REGISTRY) -> list[Job]:
         """The sweep's jobs; ``registry`` is the one the file was validated against."""
-        return sweep_jobs(scenes=self.scenes, robots=self.robots, methods=self.methods, vlms=self.vlms,
-                          modes=[agent_mode(m) for m in self.modes], trials=self.trials, base_seed=self.base_seed,
-                          llm=self.llm, registry=registry)
+        return sweep_jobs(
+            scenes=self.scenes,
+            robots=self.robots,
+            methods=self.methods,
+            vlms=self.vlms,
+            modes=[agent_mode(m) for m in self.modes],
+            trials=self.trials,
+            base_seed=self.base_seed,
+            llm=self.llm,
+            registry=registry,
+        )
 
 
 def _registry(context: object) -> Registry:
@@ -150,9 +175,18 @@ def _registry(context: object) -> Registry:
     return registry if registry is not None else REGISTRY
 
 
-def sweep_jobs(*, scenes: Sequence[str], robots: Sequence[str], methods: Sequence[str], vlms: Sequence[str],
-               trials: int, modes: Sequence[AgentMode] = ("two-call",), base_seed: int = 0,
-               llm: str | None = None, registry: Registry = REGISTRY) -> list[Job]:
+def sweep_jobs(
+    *,
+    scenes: Sequence[str],
+    robots: Sequence[str],
+    methods: Sequence[str],
+    vlms: Sequence[str],
+    trials: int,
+    modes: Sequence[AgentMode] = ("two-call",),
+    base_seed: int = 0,
+    llm: str | None = None,
+    registry: Registry = REGISTRY,
+) -> list[Job]:
     """The full grid, in a stable order (scene, robot, method, vlm, mode, trial).
 
     ``llm`` applies to the jobs of methods that take a language model (TGCSR) only.
@@ -160,18 +194,31 @@ def sweep_jobs(*, scenes: Sequence[str], robots: Sequence[str], methods: Sequenc
     takes_llm = {m: registry.method(m).takes_llm for m in methods}
     return [
         Job(scene=s, robot=r, method=m, vlm=v, seed=base_seed + t, mode=mode, llm=llm if takes_llm[m] else None)
-        for s in scenes for r in robots for m in methods for v in vlms for mode in modes for t in range(trials)
+        for s in scenes
+        for r in robots
+        for m in methods
+        for v in vlms
+        for mode in modes
+        for t in range(trials)
     ]
 
 
-def protocol_jobs(name: str, *, vlm: str, trials: int | None = None, base_seed: int = 0,
-                  llm: str | None = None) -> list[Job]:
+def protocol_jobs(
+    name: str, *, vlm: str, trials: int | None = None, base_seed: int = 0, llm: str | None = None
+) -> list[Job]:
     """The jobs of a paper protocol (see the module docs)."""
     if name not in PROTOCOLS:
         raise ConfigError(f"unknown protocol {name!r}; choose one of {sorted(PROTOCOLS)}")
     p = PROTOCOLS[name]
-    return sweep_jobs(scenes=p["scenes"], robots=p["robots"], methods=p["methods"], vlms=[vlm],
-                      trials=trials if trials is not None else p["trials"], base_seed=base_seed, llm=llm)
+    return sweep_jobs(
+        scenes=p["scenes"],
+        robots=p["robots"],
+        methods=p["methods"],
+        vlms=[vlm],
+        trials=trials if trials is not None else p["trials"],
+        base_seed=base_seed,
+        llm=llm,
+    )
 
 
 def load_sweep_file(path: str | Path, *, registry: Registry = REGISTRY) -> SweepSpec:

@@ -81,8 +81,16 @@ def client_kwargs(options: dict[str, Any]) -> dict[str, Any]:
     return kwargs
 
 
-def episode_client(spec: str, world: World, truth: GroundTruth, method: Method, *, seed: int = 0,
-                   base_url: str | None = None, **options: Any) -> VLMClient:
+def episode_client(
+    spec: str,
+    world: World,
+    truth: GroundTruth,
+    method: Method,
+    *,
+    seed: int = 0,
+    base_url: str | None = None,
+    **options: Any,
+) -> VLMClient:
     """The client for ``spec``: the method's ground-truth backend reading ``truth``, or a real VLM.
 
     A real VLM gets the trial's seed as its sampling seed (where the provider takes one).
@@ -95,8 +103,9 @@ def episode_client(spec: str, world: World, truth: GroundTruth, method: Method, 
     return make_client(spec, base_url=base_url, **kwargs)
 
 
-def _clients(options: RunOptions, method: Method, world: World,
-             truth: GroundTruth) -> tuple[VLMClient, VLMClient | None]:
+def _clients(
+    options: RunOptions, method: Method, world: World, truth: GroundTruth
+) -> tuple[VLMClient, VLMClient | None]:
     """The VLM client (and the method's separate language model, when ``llm`` names one)."""
     extra = dict(options.client_options)
     base_url = extra.pop("base_url", None)
@@ -112,8 +121,13 @@ def _clients(options: RunOptions, method: Method, world: World,
     return client, llm
 
 
-def run_one(options: RunOptions, *, on_start: Callable[[Scene], None] | None = None,
-            on_step: Callable[[Step], None] | None = None, client: VLMClient | None = None) -> EpisodeRun:
+def run_one(
+    options: RunOptions,
+    *,
+    on_start: Callable[[Scene], None] | None = None,
+    on_step: Callable[[Step], None] | None = None,
+    client: VLMClient | None = None,
+) -> EpisodeRun:
     """Run and record one episode of ``options.method``.
 
     Args:
@@ -139,8 +153,9 @@ def run_one(options: RunOptions, *, on_start: Callable[[Scene], None] | None = N
         if on_start is not None:
             on_start(scene)
         start = time.perf_counter()
-        episode = method.run(world, client, options.agent, query=scene.query, truth=truth, llm_client=llm,
-                             on_step=on_step)
+        episode = method.run(
+            world, client, options.agent, query=scene.query, truth=truth, llm_client=llm, on_step=on_step
+        )
         wall = time.perf_counter() - start
         meta = {
             "scene": scene.name,
@@ -158,4 +173,3 @@ def run_one(options: RunOptions, *, on_start: Callable[[Scene], None] | None = N
         if close is not None:
             close()
     return EpisodeRun(episode=episode, path=Path(options.out) / EPISODE_FILE, record=record, method=method, scene=scene)
-

@@ -30,8 +30,16 @@ def _label(image: np.ndarray, text: str) -> np.ndarray:
     out = image.copy()
     scale = image.shape[0] / 480.0
     for colour, thickness in (((0, 0, 0), 4), ((255, 255, 255), 1)):
-        cv2.putText(out, text, (int(10 * scale), int(30 * scale)), cv2.FONT_HERSHEY_SIMPLEX, 0.7 * scale, colour,
-                    max(1, int(thickness * scale)), cv2.LINE_AA)
+        cv2.putText(
+            out,
+            text,
+            (int(10 * scale), int(30 * scale)),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.7 * scale,
+            colour,
+            max(1, int(thickness * scale)),
+            cv2.LINE_AA,
+        )
     return out
 
 
@@ -51,14 +59,20 @@ def render_scenes(out: Path, *, robot: str = "panda") -> Iterator[str]:
         images = {"home": home, "goal": goal, "overview": overview}
         for view, image in images.items():
             cv2.imwrite(str(out / f"{name}_{view}.png"), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-        rows.append(np.hstack([
-            _label(home, f"{name}: home, target {home_px} px"),
-            _label(goal, f"goal view, target {goal_px} px"),
-            _label(overview, f"{robot}, overview"),
-        ]))
+        rows.append(
+            np.hstack(
+                [
+                    _label(home, f"{name}: home, target {home_px} px"),
+                    _label(goal, f"goal view, target {goal_px} px"),
+                    _label(overview, f"{robot}, overview"),
+                ]
+            )
+        )
         reached = "reached" if motion.ok else f"NOT reached ({motion.reason})"
-        yield (f"{name:18s} target px at home {home_px:5d}, at goal {goal_px:5d} (identifiable from {need}); "
-               f"goal view {reached}, camera path {motion.length:.2f} m")
+        yield (
+            f"{name:18s} target px at home {home_px:5d}, at goal {goal_px:5d} (identifiable from {need}); "
+            f"goal view {reached}, camera path {motion.length:.2f} m"
+        )
     sheet = np.vstack(rows)
     sheet = cv2.resize(sheet, (sheet.shape[1] // 2, sheet.shape[0] // 2), interpolation=cv2.INTER_AREA)
     cv2.imwrite(str(out / "contact_sheet.png"), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))

@@ -26,8 +26,8 @@ from typing import Any
 
 from tqdm import tqdm
 
-from apvlm.core.errors import ConfigError
 from apvlm.app.jobs import Job
+from apvlm.core.errors import ConfigError
 from apvlm.core.files import append_line
 from apvlm.records.results import ResultsFile, ResultsLine
 
@@ -36,8 +36,8 @@ __all__ = ["SweepOutcome", "run_job", "run_sweep"]
 
 def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) -> ResultsLine:
     """Run one job and return its results line (runs in a worker process or Ray task)."""
-    from apvlm.episode.loop import AgentConfig
     from apvlm.app.run import RunOptions, run_one
+    from apvlm.episode.loop import AgentConfig
 
     folder = Path(out) / "episodes" / job.key
     options = RunOptions(
@@ -52,17 +52,22 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
         client_options=tuple(sorted((client_options or {}).items())),
     )
     record = run_one(options).record  # the record as written: no second read of episode.json
-    return ResultsLine.from_record(record, key=job.key, method=job.method, job=job.as_dict(),
-                                   episode_dir=f"episodes/{job.key}")
+    return ResultsLine.from_record(
+        record, key=job.key, method=job.method, job=job.as_dict(), episode_dir=f"episodes/{job.key}"
+    )
 
 
 def _safe_run(job: Job, out: str, client_options: dict[str, Any] | None) -> dict[str, Any]:
     try:
         return {"ok": True, "record": run_job(job, out, client_options)}
-    except Exception as error:  # noqa: BLE001 - one job's failure must not end the sweep
-        return {"ok": False, "key": job.key, "job": job.as_dict(),
-                "error": f"{type(error).__name__}: {error}".splitlines()[0][:500],
-                "traceback": traceback.format_exc(limit=8)}
+    except Exception as error:
+        return {
+            "ok": False,
+            "key": job.key,
+            "job": job.as_dict(),
+            "error": f"{type(error).__name__}: {error}".splitlines()[0][:500],
+            "traceback": traceback.format_exc(limit=8),
+        }
 
 
 @dataclass
@@ -100,8 +105,9 @@ class _Progress:
         self.bar.close()
 
 
-def _local(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int,
-           should_stop: Callable[[], bool]) -> Iterable[dict[str, Any]]:
+def _local(
+    jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int, should_stop: Callable[[], bool]
+) -> Iterable[dict[str, Any]]:
     if workers <= 1:
         for job in jobs:
             if should_stop():
@@ -129,20 +135,34 @@ def _local(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: i
             for future in finished:
                 try:
                     yield future.result()
-                except Exception as error:  # noqa: BLE001 - a worker died (e.g. a crash in native code)
+                except Exception as error:
                     job = jobs_of[future]
-                    yield {"ok": False, "key": job.key, "job": job.as_dict(),
-                           "error": f"worker failed: {type(error).__name__}: {error}".splitlines()[0][:500]}
+                    yield {
+                        "ok": False,
+                        "key": job.key,
+                        "job": job.as_dict(),
+                        "error": f"worker failed: {type(error).__name__}: {error}".splitlines()[0][:500],
+                    }
                     if isinstance(error, BrokenProcessPool):
                         for other in pending:  # the whole pool is gone: the rest rerun next time
                             other_job = jobs_of[other]
-                            yield {"ok": False, "key": other_job.key, "job": other_job.as_dict(),
-                                   "error": "worker pool broke before this episode finished"}
+                            yield {
+                                "ok": False,
+                                "key": other_job.key,
+                                "job": other_job.as_dict(),
+                                "error": "worker pool broke before this episode finished",
+                            }
                         return
 
 
-def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int, address: str | None,
-         should_stop: Callable[[], bool]) -> Iterable[dict[str, Any]]:
+def _ray(
+    jobs: list[Job],
+    out: str,
+    options: dict[str, Any] | None,
+    workers: int,
+    address: str | None,
+    should_stop: Callable[[], bool],
+) -> Iterable[dict[str, Any]]:
     try:
         import ray
     except ImportError:
@@ -150,8 +170,9 @@ def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int
     started_here = not ray.is_initialized()
     if started_here:
         # a cluster's size is its own; locally Ray gets one CPU per worker
-        ray.init(address=address, num_cpus=None if address else max(1, workers), include_dashboard=False,
-                 log_to_driver=False)
+        ray.init(
+            address=address, num_cpus=None if address else max(1, workers), include_dashboard=False, log_to_driver=False
+        )
     remote = ray.remote(num_cpus=1)(_safe_run)
     try:
         queue = list(jobs)
@@ -175,10 +196,14 @@ def _ray(jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int
             for ref in finished:
                 try:
                     yield ray.get(ref)
-                except Exception as error:  # noqa: BLE001 - a cancelled or crashed task
+                except Exception as error:
                     job = jobs_of[ref]
-                    yield {"ok": False, "key": job.key, "job": job.as_dict(),
-                           "error": f"ray task failed: {type(error).__name__}".splitlines()[0]}
+                    yield {
+                        "ok": False,
+                        "key": job.key,
+                        "job": job.as_dict(),
+                        "error": f"ray task failed: {type(error).__name__}".splitlines()[0],
+                    }
     finally:
         if started_here:
             ray.shutdown()
@@ -225,15 +250,33 @@ def run_sweep(
         lock.close()
         raise ConfigError(f"another apvlm eval is running on {out}; wait for it or use another --out") from None
     try:
-        return _run_locked(jobs, out, workers=workers, executor=executor, address=address,
-                           client_options=client_options, budget_usd=budget_usd, progress=progress, log=log)
+        return _run_locked(
+            jobs,
+            out,
+            workers=workers,
+            executor=executor,
+            address=address,
+            client_options=client_options,
+            budget_usd=budget_usd,
+            progress=progress,
+            log=log,
+        )
     finally:
         lock.close()
 
 
-def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, address: str | None,
-                client_options: dict[str, Any] | None, budget_usd: float | None, progress: bool,
-                log: Callable[[str], None]) -> SweepOutcome:
+def _run_locked(
+    jobs: list[Job],
+    out: Path,
+    *,
+    workers: int,
+    executor: str,
+    address: str | None,
+    client_options: dict[str, Any] | None,
+    budget_usd: float | None,
+    progress: bool,
+    log: Callable[[str], None],
+) -> SweepOutcome:
     results = ResultsFile(out / "results.jsonl")
     dropped = results.repair()
     if dropped:
@@ -254,8 +297,11 @@ def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, addr
         return budget_usd is not None and spent >= budget_usd
 
     finished = failed = 0
-    stream = (_local(todo, str(out), client_options, workers, should_stop) if executor == "local"
-              else _ray(todo, str(out), client_options, workers, address, should_stop))
+    stream = (
+        _local(todo, str(out), client_options, workers, should_stop)
+        if executor == "local"
+        else _ray(todo, str(out), client_options, workers, address, should_stop)
+    )
     errors = out / "errors.jsonl"
     try:
         for item in stream:
@@ -267,13 +313,17 @@ def _run_locked(jobs: list[Job], out: Path, *, workers: int, executor: str, addr
                 bar.add(line)
             else:
                 failed += 1
-                append_line(errors, json.dumps({**item, "at": datetime.now(UTC).isoformat()}, separators=(",", ":"),
-                                               sort_keys=True))
+                append_line(
+                    errors,
+                    json.dumps({**item, "at": datetime.now(UTC).isoformat()}, separators=(",", ":"), sort_keys=True),
+                )
                 log(f"episode {item['key']} failed: {item['error']}")
     finally:
         bar.close()
     if should_stop() and finished + failed < len(todo):
         stopped = True
-        log(f"budget of ${budget_usd:.2f} reached (${spent:.2f} spent): stopped with "
-            f"{len(todo) - finished - failed} episode(s) not run; rerun with a larger --budget-usd to continue")
+        log(
+            f"budget of ${budget_usd:.2f} reached (${spent:.2f} spent): stopped with "
+            f"{len(todo) - finished - failed} episode(s) not run; rerun with a larger --budget-usd to continue"
+        )
     return SweepOutcome(len(jobs), len(done), finished, failed, stopped, results.path)

@@ -16,8 +16,9 @@ __all__ = ["header", "step_printer", "summary"]
 
 def header(scene: Scene, options: RunOptions) -> str:
     """The line printed before the episode starts: scene, query and what runs it."""
-    return (f"{scene.name}: {scene.query} (robot {options.robot}, {options.method}, "
-            f"vlm {options.vlm}, seed {options.seed})")
+    return (
+        f"{scene.name}: {scene.query} (robot {options.robot}, {options.method}, vlm {options.vlm}, seed {options.seed})"
+    )
 
 
 def step_printer(out: TextIO) -> Callable[[Step], None]:
@@ -28,8 +29,11 @@ def step_printer(out: TextIO) -> Callable[[Step], None]:
         verdict = "no verdict"
         if step.analysis is not None:
             a = step.analysis
-            verdict = (f"answerable, '{a.answer}' ({a.confidence:.2f})" if a.answerable
-                       else f"not answerable ({a.reasoning[:80]})")
+            verdict = (
+                f"answerable, '{a.answer}' ({a.confidence:.2f})"
+                if a.answerable
+                else f"not answerable ({a.reasoning[:80]})"
+            )
         failed = [f"{c.prompt_name} call {c.outcome}: {c.error}" for c in step.calls if not c.ok]
         print(f"[step {step.index}] camera at {at}: {verdict}", file=out)
         for line in failed:
@@ -48,12 +52,15 @@ def summary(run: EpisodeRun, *, spec: str) -> str:
     episode = run.episode
     m = episode.metrics
     verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
-    cost = f"${m['cost_usd']:.4f}" + (f" (+{m['unpriced_calls']} call(s) of a model not in the price table)"
-                                     if m.get("unpriced_calls") else "")
+    cost = f"${m['cost_usd']:.4f}" + (
+        f" (+{m['unpriced_calls']} call(s) of a model not in the price table)" if m.get("unpriced_calls") else ""
+    )
     answer = f"'{episode.answer}'" if episode.answer else "none"
     how = f"{run.method.name}, {episode.config.mode}" if run.method.has_mode else run.method.name
-    return (f"{run.scene.name} with {spec} ({how}): answer {answer} "
-            f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
-            f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
-            f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
-            f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}.")
+    return (
+        f"{run.scene.name} with {spec} ({how}): answer {answer} "
+        f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
+        f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
+        f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
+        f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}."
+    )

@@ -107,10 +107,13 @@ def _look(folder: Path, *, video: bool = False, fps: int = 15, rerun: bool = Fal
 def _cmd_demo(args: argparse.Namespace) -> int:
     from apvlm.app.run import RunOptions
 
-    print("apvlm demo: one AP-VLM episode on the inclined-mug scene (Exp1 Scene 2), 3Dx action space,\n"
-          "driven by the ground-truth oracle (an upper bound that reads the simulator; no API key needed).\n")
-    _run_episode(RunOptions(scene="mug_inclined", robot=args.robot, method="3Dx", vlm="oracle", seed=0,
-                            out=Path(args.out)))
+    print(
+        "apvlm demo: one AP-VLM episode on the inclined-mug scene (Exp1 Scene 2), 3Dx action space,\n"
+        "driven by the ground-truth oracle (an upper bound that reads the simulator; no API key needed).\n"
+    )
+    _run_episode(
+        RunOptions(scene="mug_inclined", robot=args.robot, method="3Dx", vlm="oracle", seed=0, out=Path(args.out))
+    )
     print(f"views and overlays: {Path(args.out).resolve()}/step_*_view.png, step_*_overlay.png")
     _look(Path(args.out))
     return 0
@@ -124,12 +127,16 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     if bool(args.protocol) == bool(args.sweep):
         raise ConfigError("give exactly one of --protocol and --sweep")
     if args.protocol:
-        jobs = protocol_jobs(args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed,
-                             llm=args.llm)
+        jobs = protocol_jobs(
+            args.protocol, vlm=args.vlm or "oracle", trials=args.trials, base_seed=args.base_seed, llm=args.llm
+        )
     else:
         spec = load_sweep_file(args.sweep)
-        updates = {k: v for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials),
-                                      ("llm", args.llm)) if v is not None}
+        updates = {
+            k: v
+            for k, v in (("vlms", [args.vlm] if args.vlm else None), ("trials", args.trials), ("llm", args.llm))
+            if v is not None
+        }
         jobs = spec.model_copy(update=updates).jobs()
     options = _client_options(args)
     _check_sweep(jobs, options)
@@ -141,26 +148,44 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         todo = [j for j in jobs if j.key not in done_keys]
         print(f"apvlm eval --dry-run: {len(jobs)} episodes, {len(jobs) - len(todo)} already done in {args.out}")
         for e in estimate_cost(todo):
-            cost = ("no price for this model (see apvlm.vlm.usage)" if e.low_usd is None
-                    else f"${e.low_usd:.2f} to ${e.high_usd:.2f}")
+            cost = (
+                "no price for this model (see apvlm.vlm.usage)"
+                if e.low_usd is None
+                else f"${e.low_usd:.2f} to ${e.high_usd:.2f}"
+            )
             print(f"  {e.vlm}: {e.episodes} episode(s) to run, estimated {cost}")
         return 0
     print(f"apvlm eval: {len(jobs)} episodes into {args.out} ({args.executor}, {args.workers} worker(s))")
-    outcome = run_sweep(jobs, args.out, workers=args.workers, executor=args.executor, address=args.address,
-                        client_options=options, budget_usd=args.budget_usd, progress=not args.no_progress,
-                        log=lambda line: print(f"apvlm eval: {line}", file=sys.stderr))
+    outcome = run_sweep(
+        jobs,
+        args.out,
+        workers=args.workers,
+        executor=args.executor,
+        address=args.address,
+        client_options=options,
+        budget_usd=args.budget_usd,
+        progress=not args.no_progress,
+        log=lambda line: print(f"apvlm eval: {line}", file=sys.stderr),
+    )
     done = outcome.skipped_done + outcome.finished
-    print(f"apvlm eval: {outcome.finished} episode(s) run now, {outcome.skipped_done} done before, "
-          f"{outcome.failed} failed; {done} of {outcome.total} recorded in {outcome.results}")
+    print(
+        f"apvlm eval: {outcome.finished} episode(s) run now, {outcome.skipped_done} done before, "
+        f"{outcome.failed} failed; {done} of {outcome.total} recorded in {outcome.results}"
+    )
     if done:
         from apvlm.viewer import write_sweep_page
 
         written = write_report(args.out)
-        print(f"apvlm eval: summary in {written['markdown']} and {written['csv']}; "
-              f"browse it in {write_sweep_page(args.out)}")
+        print(
+            f"apvlm eval: summary in {written['markdown']} and {written['csv']}; "
+            f"browse it in {write_sweep_page(args.out)}"
+        )
     if outcome.failed:
-        print(f"apvlm eval: {outcome.failed} episode(s) failed (see {Path(args.out) / 'errors.jsonl'}); "
-              "rerun the same command to retry them", file=sys.stderr)
+        print(
+            f"apvlm eval: {outcome.failed} episode(s) failed (see {Path(args.out) / 'errors.jsonl'}); "
+            "rerun the same command to retry them",
+            file=sys.stderr,
+        )
         return 1
     return 0
 
@@ -183,7 +208,6 @@ def _check_sweep(jobs: list, options: dict[str, Any]) -> None:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from apvlm.app.report import write_report
-
     from apvlm.viewer import write_sweep_page
 
     folder = Path(args.folder)
@@ -218,13 +242,21 @@ def _add_agent_arguments(parser: argparse.ArgumentParser) -> None:
     from apvlm.methods.registry import REGISTRY
 
     baselines = ", ".join(REGISTRY.names_of("baseline"))
-    parser.add_argument("--action-space", default="3Dx", choices=REGISTRY.names,
-                        help=f"an AP-VLM action space, or a baseline ({baselines}); default 3Dx")
+    parser.add_argument(
+        "--action-space",
+        default="3Dx",
+        choices=REGISTRY.names,
+        help=f"an AP-VLM action space, or a baseline ({baselines}); default 3Dx",
+    )
     parser.add_argument("--mode", default="two-call", choices=["two-call", "one-call"])
     parser.add_argument("--max-iterations", type=_positive_int, default=10)
     parser.add_argument("--confidence", type=_unit_float, default=0.7, help="answer threshold (default 0.7)")
-    parser.add_argument("--on-refused", default="reask", choices=["reask", "nearest"],
-                        help="what to do with an invalid or unreachable action")
+    parser.add_argument(
+        "--on-refused",
+        default="reask",
+        choices=["reask", "nearest"],
+        help="what to do with an invalid or unreachable action",
+    )
 
 
 def _positive_int(text: str) -> int:
@@ -276,8 +308,12 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run one episode")
     run.add_argument("--scene", required=True, help="packaged scene name or TOML file")
     run.add_argument("--robot", choices=ROBOTS, default="panda")
-    run.add_argument("--vlm", default="oracle", help="oracle, random, human, replay:DIR, openai:MODEL, "
-                     "anthropic:MODEL, gemini:MODEL, ollama:MODEL, openai-compatible:MODEL (default oracle)")
+    run.add_argument(
+        "--vlm",
+        default="oracle",
+        help="oracle, random, human, replay:DIR, openai:MODEL, "
+        "anthropic:MODEL, gemini:MODEL, ollama:MODEL, openai-compatible:MODEL (default oracle)",
+    )
     _add_client_arguments(run)
     run.add_argument("--llm", help="TGCSR's language model (default: the --vlm model)")
     run.add_argument("--seed", type=int, default=0)
@@ -305,8 +341,10 @@ def _parser() -> argparse.ArgumentParser:
     ev.add_argument("--out", required=True, help="sweep folder; rerun with the same folder to resume")
     ev.set_defaults(func=_cmd_eval)
 
-    report = sub.add_parser("report", help="tables (Markdown, CSV, LaTeX), plots and pages of a sweep "
-                            "folder, or the page of an episode folder")
+    report = sub.add_parser(
+        "report",
+        help="tables (Markdown, CSV, LaTeX), plots and pages of a sweep folder, or the page of an episode folder",
+    )
     report.add_argument("folder")
     report.set_defaults(func=_cmd_report)
 

@@ -57,7 +57,9 @@ def _read_fields(path: Path) -> dict[str, object]:
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_YAML)
     except (cv2.error, SystemError) as exc:  # OpenCV raises SystemError on some unparsable files
-        raise IntrinsicsError(f"{path}: not an OpenCV YAML/XML calibration file ({str(exc).strip().splitlines()[-1]})") from None
+        raise IntrinsicsError(
+            f"{path}: not an OpenCV YAML/XML calibration file ({str(exc).strip().splitlines()[-1]})"
+        ) from None
     try:
         if not fs.isOpened():
             raise IntrinsicsError(f"{path}: not an OpenCV YAML/XML calibration file")

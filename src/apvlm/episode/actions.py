@@ -157,7 +157,9 @@ class Action:
     def describe(self) -> str:
         """Short text for logs and prompts, e.g. ``(1; 2; 2)`` or ``(1.5; 2; 2) rot x +35``."""
         where = self.vertex or "(" + "; ".join(f"{c:g}" for c in self.grid_coords) + ")"
-        rotations = [f"rot {axis} {value:+d}" for axis, value in (("x", self.rot_x_deg), ("y", self.rot_y_deg)) if value]
+        rotations = [
+            f"rot {axis} {value:+d}" for axis, value in (("x", self.rot_x_deg), ("y", self.rot_y_deg)) if value
+        ]
         return " ".join([where, *rotations])
 
 

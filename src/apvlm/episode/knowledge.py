@@ -64,9 +64,11 @@ class Knowledge:
         """The earlier visit at the same place and orientation as ``action``, if any."""
         p = np.asarray(action.position_base)
         for visit in self.visits:
-            if (np.linalg.norm(p - np.asarray(visit.position_base)) < _SAME_PLACE_M
-                    and abs(visit.rot_x_deg - action.rot_x_deg) < _SAME_ANGLE_DEG
-                    and abs(visit.rot_y_deg - action.rot_y_deg) < _SAME_ANGLE_DEG):
+            if (
+                np.linalg.norm(p - np.asarray(visit.position_base)) < _SAME_PLACE_M
+                and abs(visit.rot_x_deg - action.rot_x_deg) < _SAME_ANGLE_DEG
+                and abs(visit.rot_y_deg - action.rot_y_deg) < _SAME_ANGLE_DEG
+            ):
                 return visit
         return None
 
@@ -80,8 +82,11 @@ class Knowledge:
             return fragment("knowledge_empty")
         lines = []
         for v in self.visits:
-            rotations = "".join(fragment("knowledge_rotation", axis=a, angle_deg=f"{d:+d}")
-                                for a, d in (("x", v.rot_x_deg), ("y", v.rot_y_deg)) if d)
+            rotations = "".join(
+                fragment("knowledge_rotation", axis=a, angle_deg=f"{d:+d}")
+                for a, d in (("x", v.rot_x_deg), ("y", v.rot_y_deg))
+                if d
+            )
             verdict = ""
             if v.answerable is not None:
                 verdict = fragment("knowledge_answerable" if v.answerable else "knowledge_not_answerable")

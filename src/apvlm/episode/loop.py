@@ -30,6 +30,8 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
+from apvlm.core.errors import ApvlmError, ConfigError
+from apvlm.core.geometry import as_xyz
 from apvlm.episode.actions import (
     Action,
     ActionError,
@@ -39,12 +41,10 @@ from apvlm.episode.actions import (
     candidate_actions,
     make_grid,
 )
-from apvlm.core.errors import ApvlmError, ConfigError
-from apvlm.core.geometry import as_xyz
-from apvlm.episode.metrics import episode_metrics
-from apvlm.perception.grid import Grid
 from apvlm.episode.knowledge import Knowledge, Visit
+from apvlm.episode.metrics import episode_metrics
 from apvlm.episode.wording import Reask, describe_action_space, fragment
+from apvlm.perception.grid import Grid
 from apvlm.perception.observer import EnhancedObserver
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
@@ -178,9 +178,22 @@ class Episode:
     grid: Grid | None = None
 
 
-def conclude(world: World, truth: GroundTruth, *, query: str, method: str, config: AgentConfig, steps: list[Step],
-             trajectory: np.ndarray, termination: str, answer: str = "", confidence: float = 0.0,
-             best_guess: str = "", extra_metrics: dict[str, Any] | None = None, grid: Grid | None = None) -> Episode:
+def conclude(
+    world: World,
+    truth: GroundTruth,
+    *,
+    query: str,
+    method: str,
+    config: AgentConfig,
+    steps: list[Step],
+    trajectory: np.ndarray,
+    termination: str,
+    answer: str = "",
+    confidence: float = 0.0,
+    best_guess: str = "",
+    extra_metrics: dict[str, Any] | None = None,
+    grid: Grid | None = None,
+) -> Episode:
     """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
 
     ``answer`` counts only when ``termination`` is ``answered`` (see :class:`Episode`); it
@@ -199,8 +212,10 @@ def conclude(world: World, truth: GroundTruth, *, query: str, method: str, confi
         success=bool(final) and truth.scene.accepts(final),
         termination=termination,
         trajectory=trajectory,
-        metrics={**episode_metrics(trajectory, steps, T_base_final=world.T_base_cam, T_base_goal=truth.T_base_goal),
-                 **(extra_metrics or {})},
+        metrics={
+            **episode_metrics(trajectory, steps, T_base_final=world.T_base_cam, T_base_goal=truth.T_base_goal),
+            **(extra_metrics or {}),
+        },
         best_guess=best_guess or final,
         grid=grid,
     )
@@ -209,8 +224,9 @@ def conclude(world: World, truth: GroundTruth, *, query: str, method: str, confi
 def reply_models(space: ActionSpace, grid: Grid) -> tuple[type, type]:
     """The (policy, one-call) reply models of a moving action space: only the fields it allows,
     the vertex labels the camera may go to, or the cube's bounds in grid units."""
-    kwargs: dict[str, Any] = dict(target=space.target, rotations=space.rotations,
-                                  rotation_deg=int(round(space.rotation_deg)))
+    kwargs: dict[str, Any] = dict(
+        target=space.target, rotations=space.rotations, rotation_deg=int(round(space.rotation_deg))
+    )
     if space.target == "vertex":
         kwargs["vertices"] = sorted({a.vertex for a in candidate_actions(space, grid)})
     else:
@@ -234,8 +250,15 @@ class _Ending:
 class _Agent:
     """The state of one episode (see :func:`run_episode`)."""
 
-    def __init__(self, world: World, client: VLMClient, config: AgentConfig, *, query: str,
-                 on_step: Callable[[Step], None] | None) -> None:
+    def __init__(
+        self,
+        world: World,
+        client: VLMClient,
+        config: AgentConfig,
+        *,
+        query: str,
+        on_step: Callable[[Step], None] | None,
+    ) -> None:
         self.world = world
         self.client = client
         self.config = config
@@ -259,8 +282,12 @@ class _Agent:
         return record
 
     def _analyze(self, step: Step) -> AnalyzerReply | None:
-        request = Request("analyzer", {"query": self.query}, [(step.observation.rgb, "Current camera view")],
-                          reply_model=AnalyzerReply)
+        request = Request(
+            "analyzer",
+            {"query": self.query},
+            [(step.observation.rgb, "Current camera view")],
+            reply_model=AnalyzerReply,
+        )
         record = self._call(step, request)
         return record.reply_as(AnalyzerReply)
 
@@ -268,11 +295,14 @@ class _Agent:
         images = [(step.overlay, "Current view with the grid")]
         if self.space.home_image and step.index > 0:
             images.append((home.rgb, "The home view o_0, for reference"))
-        variables = {"query": self.query, "action_space": self.space_text, "knowledge": self.knowledge.render(),
-                     "feedback": feedback}
+        variables = {
+            "query": self.query,
+            "action_space": self.space_text,
+            "knowledge": self.knowledge.render(),
+            "feedback": feedback,
+        }
         model = self.one_call_model if one_call else self.policy_model
-        record = self._call(step, Request("one_call" if one_call else "policy", variables, images,
-                                          reply_model=model))
+        record = self._call(step, Request("one_call" if one_call else "policy", variables, images, reply_model=model))
         return record, record.reply_as(model)
 
     # -- actions --------------------------------------------------------------------------------
@@ -285,7 +315,8 @@ class _Agent:
 
     def _to_action(self, reply) -> Action:
         return action_from_reply(
-            self.space, self._moving_grid(),
+            self.space,
+            self._moving_grid(),
             vertex=getattr(reply, "vertex", None),
             point=getattr(reply, "point", None),
             rot_x_deg=getattr(reply, "rot_x_deg", 0),
@@ -294,8 +325,10 @@ class _Agent:
 
     def _nearest_reachable(self, wanted: Action) -> Action | None:
         here = np.asarray(wanted.position_base)
-        pool = sorted(candidate_actions(self.space, self._moving_grid()),
-                      key=lambda a: float(np.linalg.norm(np.asarray(a.position_base) - here)))
+        pool = sorted(
+            candidate_actions(self.space, self._moving_grid()),
+            key=lambda a: float(np.linalg.norm(np.asarray(a.position_base) - here)),
+        )
         for action in pool[:25]:
             if self.knowledge.revisits(action) is None and self.world.check_camera(action.camera_pose()).ok:
                 return action
@@ -352,8 +385,7 @@ class _Agent:
                     return
             reask = Reask.UNREACHABLE
             feedback = reask.feedback(action=action.describe(), reason=self.last_refusal)
-            self.knowledge.note(fragment("knowledge_unreachable", action=action.describe(),
-                                         reason=self.last_refusal))
+            self.knowledge.note(fragment("knowledge_unreachable", action=action.describe(), reason=self.last_refusal))
             reply = None
         step.outcome = "no_action: re-asks exhausted"
 
@@ -377,14 +409,18 @@ class _Agent:
             last = t == self.config.max_iterations - 1
             if one_call and not last:
                 self._enhance(step)
-                record, reply = self._decide(step, home, "", one_call=True)
+                _record, reply = self._decide(step, home, "", one_call=True)
                 verdict = reply
             else:
                 verdict = self._analyze(step)
                 reply = None
             if verdict is not None:
-                step.analysis = AnalyzerReply(answerable=verdict.answerable, answer=verdict.answer,
-                                              confidence=verdict.confidence, reasoning=verdict.reasoning)
+                step.analysis = AnalyzerReply(
+                    answerable=verdict.answerable,
+                    answer=verdict.answer,
+                    confidence=verdict.confidence,
+                    reasoning=verdict.reasoning,
+                )
             self._remember(step, obs)
             if verdict is not None and verdict.answerable and verdict.answer and verdict.confidence >= best_confidence:
                 best_answer, best_confidence = verdict.answer, verdict.confidence
@@ -409,8 +445,14 @@ class _Agent:
             obs = self.world.observe()
         if self.on_step is not None and steps[-1].outcome in ("answered", "no_active_perception", "max_iterations"):
             self.on_step(steps[-1])
-        return _Ending(steps=steps, trajectory=np.asarray(trajectory), termination=termination, answer=final_answer,
-                       confidence=final_confidence, best_guess=best_answer)
+        return _Ending(
+            steps=steps,
+            trajectory=np.asarray(trajectory),
+            termination=termination,
+            answer=final_answer,
+            confidence=final_confidence,
+            best_guess=best_answer,
+        )
 
     def _enhance(self, step: Step) -> None:
         """The Enhanced Observation of the step's view: the grid drawn over it."""
@@ -418,8 +460,12 @@ class _Agent:
         if self.observer is None:
             raise ApvlmError(f"{self.space.name} has no grid to draw over the view")
         eo = self.observer.observe(
-            obs.rgb, obs.intrinsics, obs.T_base_cam, labels=self.space.labels,
-            camera_position_base=obs.T_base_cam[:3, 3], visited_vertex_ids=self._visited_vertex_ids(),
+            obs.rgb,
+            obs.intrinsics,
+            obs.T_base_cam,
+            labels=self.space.labels,
+            camera_position_base=obs.T_base_cam[:3, 3],
+            visited_vertex_ids=self._visited_vertex_ids(),
         )
         step.overlay, step.overlay_source = eo.image, eo.source
 
@@ -436,21 +482,30 @@ class _Agent:
     def _remember(self, step: Step, obs: Observation) -> None:
         arrived_by = self._arrived_by  # the last executed action brought the camera here
         analysis = step.analysis
-        self.knowledge.add(Visit(
-            step=step.index,
-            where=arrived_by.describe() if arrived_by else fragment("knowledge_home"),
-            position_base=as_xyz(obs.T_base_cam[:3, 3]),
-            rot_x_deg=arrived_by.rot_x_deg if arrived_by else 0,
-            rot_y_deg=arrived_by.rot_y_deg if arrived_by else 0,
-            answerable=analysis.answerable if analysis else None,
-            answer=analysis.answer if analysis else "",
-            confidence=analysis.confidence if analysis else 0.0,
-            reasoning=analysis.reasoning if analysis else "",
-        ))
+        self.knowledge.add(
+            Visit(
+                step=step.index,
+                where=arrived_by.describe() if arrived_by else fragment("knowledge_home"),
+                position_base=as_xyz(obs.T_base_cam[:3, 3]),
+                rot_x_deg=arrived_by.rot_x_deg if arrived_by else 0,
+                rot_y_deg=arrived_by.rot_y_deg if arrived_by else 0,
+                answerable=analysis.answerable if analysis else None,
+                answer=analysis.answer if analysis else "",
+                confidence=analysis.confidence if analysis else 0.0,
+                reasoning=analysis.reasoning if analysis else "",
+            )
+        )
 
 
-def run_episode(world: World, client: VLMClient, config: AgentConfig = AgentConfig(), *, query: str,
-                truth: GroundTruth, on_step: Callable[[Step], None] | None = None) -> Episode:
+def run_episode(
+    world: World,
+    client: VLMClient,
+    config: AgentConfig = AgentConfig(),
+    *,
+    query: str,
+    truth: GroundTruth,
+    on_step: Callable[[Step], None] | None = None,
+) -> Episode:
     """Run one AP-VLM episode in ``world`` with ``client`` answering; the world starts at home.
 
     Args:
@@ -463,7 +518,17 @@ def run_episode(world: World, client: VLMClient, config: AgentConfig = AgentConf
     """
     agent = _Agent(world, client, config, query=query, on_step=on_step)
     ending = agent.run()
-    return conclude(world, truth, query=query, method=config.action_space, config=config, steps=ending.steps,
-                    trajectory=ending.trajectory,
-                    termination=ending.termination, answer=ending.answer, confidence=ending.confidence,
-                    best_guess=ending.best_guess, grid=agent.grid)
+    return conclude(
+        world,
+        truth,
+        query=query,
+        method=config.action_space,
+        config=config,
+        steps=ending.steps,
+        trajectory=ending.trajectory,
+        termination=ending.termination,
+        answer=ending.answer,
+        confidence=ending.confidence,
+        best_guess=ending.best_guess,
+        grid=agent.grid,
+    )

@@ -58,8 +58,9 @@ def oracle_hit(camera_path: np.ndarray, T_base_goal: np.ndarray, *, margin: floa
     return bool(np.min(np.linalg.norm(points - np.asarray(T_base_goal)[:3, 3], axis=1)) <= margin)
 
 
-def episode_metrics(trajectory: np.ndarray, steps: list[Any], *, T_base_final: np.ndarray,
-                    T_base_goal: np.ndarray) -> dict[str, Any]:
+def episode_metrics(
+    trajectory: np.ndarray, steps: list[Any], *, T_base_final: np.ndarray, T_base_goal: np.ndarray
+) -> dict[str, Any]:
     """The metrics dict of an episode, with the same keys and meaning as AP-VLM's.
 
     Args:

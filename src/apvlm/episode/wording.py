@@ -29,7 +29,7 @@ def fragment(name: str, **variables: object) -> str:
 
 def describe_action_space(space: ActionSpace, grid: Grid) -> str:
     """The action space explained to the policy (prompt variable ``$action_space``)."""
-    nx, ny, nz = grid.shape
+    nx, ny, _nz = grid.shape
     heights = ", ".join(f"{k} = {h:.2f} m" for k, h in enumerate(grid.heights_base))
     axes = fragment("space_axes", x_max=nx - 1, y_max=ny - 1, spacing_m=f"{grid.spec.spacing_xy:.2f}")
     if space.grid == "2D":

@@ -30,8 +30,8 @@ import numpy as np
 from gymnasium import spaces
 
 from apvlm.app.worlds import make_world
-from apvlm.core.scene import load_scene
 from apvlm.core.errors import ConfigError
+from apvlm.core.scene import load_scene
 from apvlm.episode.actions import ActionError, make_grid
 from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.episode.metrics import episode_metrics
@@ -61,15 +61,24 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
             episode (``episode_000``, ...); None writes nothing.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 2}
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 2}  # noqa: RUF012 - typed so by gymnasium.Env
 
-    def __init__(self, scene: str = "mug_inclined", robot: str = "panda", action_space: str = "3Dx", *,
-                 max_iterations: int = 10, render_mode: str | None = None,
-                 record_dir: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        scene: str = "mug_inclined",
+        robot: str = "panda",
+        action_space: str = "3Dx",
+        *,
+        max_iterations: int = 10,
+        render_mode: str | None = None,
+        record_dir: str | Path | None = None,
+    ) -> None:
         method = REGISTRY.method(action_space)
         if method.kind != "ap-vlm" or method.space is None:
-            raise ConfigError(f"{ENV_NAME} takes one of the AP-VLM action spaces "
-                              f"({' '.join(REGISTRY.names_of('ap-vlm'))}), not the {method.kind} {method.name!r}")
+            raise ConfigError(
+                f"{ENV_NAME} takes one of the AP-VLM action spaces "
+                f"({' '.join(REGISTRY.names_of('ap-vlm'))}), not the {method.kind} {method.name!r}"
+            )
         self.space = method.space
         self.config = AgentConfig(action_space=self.space.name, max_iterations=max_iterations)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -83,13 +92,15 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         self._open_world(seed=None)
         camera = self._sim.intrinsics
         image = spaces.Box(0, 255, (camera.height, camera.width, 3), np.uint8)
-        self.observation_space = spaces.Dict({
-            "rgb": image,
-            "overlay": image,
-            # a rigid transform of a camera within a few metres of the base
-            "camera_pose": spaces.Box(-_POSE_BOUND_M, _POSE_BOUND_M, (4, 4), np.float64),
-            "step": spaces.Discrete(max_iterations),
-        })
+        self.observation_space = spaces.Dict(
+            {
+                "rgb": image,
+                "overlay": image,
+                # a rigid transform of a camera within a few metres of the base
+                "camera_pose": spaces.Box(-_POSE_BOUND_M, _POSE_BOUND_M, (4, 4), np.float64),
+                "step": spaces.Discrete(max_iterations),
+            }
+        )
         self.action_space = self._mapping.gym_space
 
     # -- gymnasium API ---------------------------------------------------------------------------
@@ -191,11 +202,19 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         self._pixels = pixels
         # kept as well as on the step: the current view's verdict, never None
         self._verdict = step.analysis = AnalyzerReply(
-            answerable=answerable, answer=self._scene.answers[0] if answerable else "",
-            confidence=1.0 if answerable else 0.0, reasoning=f"ground truth: target covers {pixels} px (need {need})")
+            answerable=answerable,
+            answer=self._scene.answers[0] if answerable else "",
+            confidence=1.0 if answerable else 0.0,
+            reasoning=f"ground truth: target covers {pixels} px (need {need})",
+        )
         if self._observer is not None:
-            eo = self._observer.observe(observation.rgb, observation.intrinsics, observation.T_base_cam,
-                                        labels=self.space.labels, camera_position_base=observation.T_base_cam[:3, 3])
+            eo = self._observer.observe(
+                observation.rgb,
+                observation.intrinsics,
+                observation.T_base_cam,
+                labels=self.space.labels,
+                camera_position_base=observation.T_base_cam[:3, 3],
+            )
             step.overlay, step.overlay_source = eo.image, eo.source
         self._steps.append(step)
         return step
@@ -206,31 +225,57 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
     def _observation(self) -> dict[str, Any]:
         step = self._step
         # copies: a caller keeps what it was given, and NAP's step shows the same view again
-        return {"rgb": step.observation.rgb.copy(), "overlay": self._overlay_of(step).copy(),
-                "camera_pose": np.array(step.T_base_cam, dtype=np.float64), "step": step.index}
+        return {
+            "rgb": step.observation.rgb.copy(),
+            "overlay": self._overlay_of(step).copy(),
+            "camera_pose": np.array(step.T_base_cam, dtype=np.float64),
+            "step": step.index,
+        }
 
     def _info(self, *, action: str, refusal: str | None) -> dict[str, Any]:
         pixels, need = self._pixels, self._sim.answerable_pixels  # of the current view
-        return {"answerable": pixels >= need, "target_pixels": pixels, "answerable_pixels": need,
-                "action": action, "refusal": refusal,
-                "metrics": episode_metrics(np.asarray(self._trajectory), self._steps, T_base_final=self._sim.T_base_cam,
-                                           T_base_goal=self._sim.T_base_goal)}
+        return {
+            "answerable": pixels >= need,
+            "target_pixels": pixels,
+            "answerable_pixels": need,
+            "action": action,
+            "refusal": refusal,
+            "metrics": episode_metrics(
+                np.asarray(self._trajectory),
+                self._steps,
+                T_base_final=self._sim.T_base_cam,
+                T_base_goal=self._sim.T_base_goal,
+            ),
+        }
 
     def _episode(self) -> Episode:
         last = self._steps[-1]  # the current step: its verdict is self._verdict
         answered = last.outcome == "answered"
         world = self._sim
-        return conclude(world, world, query=self._scene.query, method=self.space.name, config=self.config,
-                        steps=self._steps,
-                        trajectory=np.asarray(self._trajectory), termination=last.outcome,
-                        answer=self._verdict.answer if answered else "",
-                        confidence=self._verdict.confidence if answered else 0.0, grid=self.grid)
+        return conclude(
+            world,
+            world,
+            query=self._scene.query,
+            method=self.space.name,
+            config=self.config,
+            steps=self._steps,
+            trajectory=np.asarray(self._trajectory),
+            termination=last.outcome,
+            answer=self._verdict.answer if answered else "",
+            confidence=self._verdict.confidence if answered else 0.0,
+            grid=self.grid,
+        )
 
     def _write_record(self, record_dir: Path) -> str:
         folder = record_dir / f"episode_{self._episodes:03d}"
         self._episodes += 1
-        meta = {"scene": self._scene.name, "robot": self._robot, "vlm": "gymnasium-policy", "seed": self._trial,
-                "answers": list(self._scene.answers), "llm": None}
+        meta = {
+            "scene": self._scene.name,
+            "robot": self._robot,
+            "vlm": "gymnasium-policy",
+            "seed": self._trial,
+            "answers": list(self._scene.answers),
+            "llm": None,
+        }
         write_episode(self._episode(), folder, meta=meta, world=self._world)
         return str(folder / EPISODE_FILE)
-

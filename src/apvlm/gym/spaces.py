@@ -86,5 +86,6 @@ class ActionMapping:
         else:
             point, rot_x, rot_y = action, 1, 1
         point = tuple(float(c) for c in np.clip(np.asarray(point, dtype=float), self._low, self._high))
-        return action_from_reply(self.space, self.grid, point=point, rot_x_deg=self._rotation(rot_x),
-                                 rot_y_deg=self._rotation(rot_y))
+        return action_from_reply(
+            self.space, self.grid, point=point, rot_x_deg=self._rotation(rot_x), rot_y_deg=self._rotation(rot_y)
+        )

@@ -24,9 +24,9 @@ import numpy as np
 
 from apvlm.core.geometry import as_xyz
 from apvlm.episode.actions import Action, ActionSpace, candidate_actions
+from apvlm.episode.knowledge import Knowledge, Visit
 from apvlm.perception.camera import project_points
 from apvlm.perception.grid import Grid
-from apvlm.episode.knowledge import Knowledge, Visit
 from apvlm.vlm import VLMClient
 from apvlm.vlm.call_record import Outcome
 from apvlm.vlm.conversation import Conversation, RawReply
@@ -106,8 +106,9 @@ class OraclePolicy:
         for *_, pixels, action in scored[:_MAX_PLAN_CHECKS]:
             if self.world.check_camera(action.camera_pose()).ok:
                 verdict = "identifiable" if pixels >= need else "the best view available"
-                return Choice(action, f"oracle: {action.describe()} shows the target over ~{pixels} px ({verdict})",
-                              pixels)
+                return Choice(
+                    action, f"oracle: {action.describe()} shows the target over ~{pixels} px ({verdict})", pixels
+                )
         return Choice(None, "oracle: no reachable unvisited candidate")
 
 
@@ -152,8 +153,9 @@ class GroundTruthBackend(ABC):
         self.truth = truth
 
     @abstractmethod
-    def send(self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict,
-             timeout_s: float) -> RawReply:
+    def send(
+        self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float
+    ) -> RawReply:
         """The reply to one request, answered from ground truth (the transport's ``send``)."""
 
     def client(self) -> VLMClient:
@@ -187,8 +189,16 @@ class GroundTruthTransport(GroundTruthBackend):
         rng: The random policy's choices.
     """
 
-    def __init__(self, kind: str, world: World, truth: GroundTruth, *, space: ActionSpace, grid: Grid | None,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self,
+        kind: str,
+        world: World,
+        truth: GroundTruth,
+        *,
+        space: ActionSpace,
+        grid: Grid | None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         super().__init__(kind, truth)
         self.world = world
         self.space = space
@@ -202,14 +212,16 @@ class GroundTruthTransport(GroundTruthBackend):
     def policy(self) -> OraclePolicy | RandomPolicy | None:
         """Built on first use: an analyzer-only run (NBV) never pays for the look-ahead renderer."""
         if self._policy is None and self._grid is not None and self.space.moves:
-            self._policy = (OraclePolicy(self.world, self.truth, self.space, self._grid) if self.backend == "oracle"
-                            else RandomPolicy(self.world, self.space, self._grid, self._rng))
+            self._policy = (
+                OraclePolicy(self.world, self.truth, self.space, self._grid)
+                if self.backend == "oracle"
+                else RandomPolicy(self.world, self.space, self._grid, self._rng)
+            )
         return self._policy
 
     def _action(self) -> dict[str, object] | None:
         here = self.world.T_base_cam
-        self._seen.add(Visit(len(self._seen.visits), "here", as_xyz(here[:3, 3]),
-                             *_rotations_of(here)))
+        self._seen.add(Visit(len(self._seen.visits), "here", as_xyz(here[:3, 3]), *_rotations_of(here)))
         choice = self.policy.choose(self._seen) if self.policy is not None else Choice(None, "no action space")
         if choice.action is None:
             return None
@@ -225,8 +237,9 @@ class GroundTruthTransport(GroundTruthBackend):
             out["rot_y_deg"] = a.rot_y_deg
         return out
 
-    def send(self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict,
-             timeout_s: float) -> RawReply:
+    def send(
+        self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float
+    ) -> RawReply:
         properties = schema.get("properties", {})
         reply: dict[str, object] = {}
         if "answerable" in properties:

@@ -103,8 +103,10 @@ class ScoredView:
 
     def describe(self) -> str:
         """One line for the step's attempts, e.g. ``(1; 2; 3) rot x +35: gain 120 cells (4.2 %), 0.31 m away``."""
-        return (f"{self.action.describe()}: gain {self.gain} cells ({100 * self.gain_fraction:.1f} %), "
-                f"{self.distance:.2f} m away")
+        return (
+            f"{self.action.describe()}: gain {self.gain} cells ({100 * self.gain_fraction:.1f} %), "
+            f"{self.distance:.2f} m away"
+        )
 
 
 def region_of_interest(truth: GroundTruth, *, margin: float = 0.02) -> Box:
@@ -162,8 +164,9 @@ def _camera_rays(poses: np.ndarray, roi: Box, intrinsics: Intrinsics, *, n: int)
     vv = v0[:, None] + (v1 - v0)[:, None] * frac[None, :]
     U = np.repeat(uu[:, :, None], n, axis=2).reshape(len(poses), -1)
     V = np.repeat(vv[:, None, :], n, axis=1).reshape(len(poses), -1)
-    d_cam = np.stack([(U - intrinsics.cx) / intrinsics.fx, (V - intrinsics.cy) / intrinsics.fy,
-                      np.ones_like(U)], axis=-1)
+    d_cam = np.stack(
+        [(U - intrinsics.cx) / intrinsics.fx, (V - intrinsics.cy) / intrinsics.fy, np.ones_like(U)], axis=-1
+    )
     d_cam /= np.linalg.norm(d_cam, axis=-1, keepdims=True)
     directions = np.einsum("cij,crj->cri", R, d_cam)
     t_in, t_out = ray_box_interval(t[:, None, :], directions, roi)
@@ -189,10 +192,15 @@ class NextBestView:
         space = action_space(config.action_space)
         grid = make_grid(space, world.markers.reference.T_base_marker)
         if grid is None:
-            raise ConfigError(f"NBV scores the candidate views of an action space, and {space.name} has none; "
-                              "choose one that moves the camera (e.g. 3Dx)")
-        inside = [a for a in candidate_actions(space, grid, point_step=config.point_step)
-                  if world.bounds.contains(np.asarray(a.position_base))]
+            raise ConfigError(
+                f"NBV scores the candidate views of an action space, and {space.name} has none; "
+                "choose one that moves the camera (e.g. 3Dx)"
+            )
+        inside = [
+            a
+            for a in candidate_actions(space, grid, point_step=config.point_step)
+            if world.bounds.contains(np.asarray(a.position_base))
+        ]
         self.candidates = inside
         self.poses = np.array([a.camera_pose() for a in inside]).reshape(-1, 4, 4)
         self._rays = _camera_rays(self.poses, self.roi, world.intrinsics, n=config.rays_per_axis)
@@ -206,8 +214,9 @@ class NextBestView:
     def gains(self) -> np.ndarray:
         """(C,) information gain [cells] of every candidate in the current map."""
         directions, t_far = self._rays
-        return self.map.count_revealed(self.poses[:, :3, 3], directions, t_far, roi=self.roi,
-                                       unknown_blocks=self.config.unknown_blocks)
+        return self.map.count_revealed(
+            self.poses[:, :3, 3], directions, t_far, roi=self.roi, unknown_blocks=self.config.unknown_blocks
+        )
 
     def score(self, T_base_cam: np.ndarray) -> list[ScoredView]:
         """All candidates not yet visited, best first, scored from the camera at ``T_base_cam``."""
@@ -220,19 +229,27 @@ class NextBestView:
         for k in np.argsort(-utility, kind="stable"):
             if self._visited(self.poses[k]):
                 continue
-            out.append(ScoredView(self.candidates[k], int(gains[k]), float(fraction[k]), float(distance[k]),
-                                  float(utility[k])))
+            out.append(
+                ScoredView(self.candidates[k], int(gains[k]), float(fraction[k]), float(distance[k]), float(utility[k]))
+            )
         return out
 
     def _visited(self, T: np.ndarray) -> bool:
-        for V in self.visited:
-            if np.linalg.norm(V[:3, 3] - T[:3, 3]) < 0.02 and np.trace(V[:3, :3].T @ T[:3, :3]) > 3.0 - 1e-3:
-                return True
-        return False
+        return any(
+            np.linalg.norm(V[:3, 3] - T[:3, 3]) < 0.02 and np.trace(V[:3, :3].T @ T[:3, :3]) > 3.0 - 0.001
+            for V in self.visited
+        )
 
 
-def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVConfig(), *, query: str,
-            truth: GroundTruth, on_step: Callable[[Step], None] | None = None) -> Episode:
+def run_nbv(
+    world: World,
+    analyzer_client: VLMClient,
+    config: NBVConfig = NBVConfig(),
+    *,
+    query: str,
+    truth: GroundTruth,
+    on_step: Callable[[Step], None] | None = None,
+) -> Episode:
     """Run one information-gain next-best-view episode; the world starts at home.
 
     Args:
@@ -265,11 +282,14 @@ def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVCon
         step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
         steps.append(step)
         if obs.depth is None:
-            raise ConfigError("NBV fuses depth images, and the world's camera gives none (its observations "
-                              "have depth None); use a world with a depth camera")
+            raise ConfigError(
+                "NBV fuses depth images, and the world's camera gives none (its observations "
+                "have depth None); use a world with a depth camera"
+            )
         planner.integrate(obs.depth, obs.T_base_cam)
-        record = analyzer_client.complete(Request("analyzer", {"query": query}, [(obs.rgb, "Current camera view")],
-                                                  reply_model=AnalyzerReply))
+        record = analyzer_client.complete(
+            Request("analyzer", {"query": query}, [(obs.rgb, "Current camera view")], reply_model=AnalyzerReply)
+        )
         step.calls.append(record)
         verdict = record.reply_as(AnalyzerReply)
         step.analysis = verdict
@@ -288,7 +308,7 @@ def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVCon
             step.attempts.append(f"no candidate reveals {100 * config.min_gain_fraction:.1f} % of the region")
             break
         moved = False
-        for scored in ranked[:config.max_move_attempts]:
+        for scored in ranked[: config.max_move_attempts]:
             motion = world.move_camera(scored.action.camera_pose())
             step.attempts.append(f"{scored.describe()}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
             if motion.ok:
@@ -312,8 +332,11 @@ def run_nbv(world: World, analyzer_client: VLMClient, config: NBVConfig = NBVCon
         truth,
         query=query,
         method="NBV",
-        config=AgentConfig(action_space=config.action_space, max_iterations=config.max_iterations,
-                           confidence_threshold=config.confidence_threshold),
+        config=AgentConfig(
+            action_space=config.action_space,
+            max_iterations=config.max_iterations,
+            confidence_threshold=config.confidence_threshold,
+        ),
         steps=steps,
         trajectory=np.asarray(trajectory),
         termination=termination,

@@ -87,8 +87,17 @@ class EpisodeRunner(Protocol):
         on_step: Called with each step as it finishes.
     """
 
-    def __call__(self, world: World, client: VLMClient, config: AgentConfig, *, query: str, truth: GroundTruth,
-                 llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode: ...
+    def __call__(
+        self,
+        world: World,
+        client: VLMClient,
+        config: AgentConfig,
+        *,
+        query: str,
+        truth: GroundTruth,
+        llm_client: VLMClient | None = None,
+        on_step: Callable[[Step], None] | None = None,
+    ) -> Episode: ...
 
 
 class GroundTruthClientFactory(Protocol):
@@ -200,17 +209,27 @@ class Registry:
         return name in self._methods
 
 
-def _run_ap_vlm(space: ActionSpace, world: World, client: VLMClient, config: AgentConfig, *, query: str,
-                truth: GroundTruth, llm_client: VLMClient | None = None,
-                on_step: Callable[[Step], None] | None = None) -> Episode:
+def _run_ap_vlm(
+    space: ActionSpace,
+    world: World,
+    client: VLMClient,
+    config: AgentConfig,
+    *,
+    query: str,
+    truth: GroundTruth,
+    llm_client: VLMClient | None = None,
+    on_step: Callable[[Step], None] | None = None,
+) -> Episode:
     from apvlm.episode.loop import run_episode
 
-    return run_episode(world, client, dataclasses.replace(config, action_space=space.name), query=query, truth=truth,
-                       on_step=on_step)
+    return run_episode(
+        world, client, dataclasses.replace(config, action_space=space.name), query=query, truth=truth, on_step=on_step
+    )
 
 
-def _space_ground_truth(space: ActionSpace, policy: str, world: World, truth: GroundTruth, *,
-                        seed: int = 0) -> VLMClient:
+def _space_ground_truth(
+    space: ActionSpace, policy: str, world: World, truth: GroundTruth, *, seed: int = 0
+) -> VLMClient:
     """The ground-truth backend choosing among ``space``'s candidates on the run's grid."""
     from apvlm.methods.ground_truth import GroundTruthTransport
 
@@ -218,8 +237,16 @@ def _space_ground_truth(space: ActionSpace, policy: str, world: World, truth: Gr
     return GroundTruthTransport(policy, world, truth, space=space, grid=grid, rng=np.random.default_rng(seed)).client()
 
 
-def _run_tgcsr(world: World, client: VLMClient, config: AgentConfig, *, query: str, truth: GroundTruth,
-               llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode:
+def _run_tgcsr(
+    world: World,
+    client: VLMClient,
+    config: AgentConfig,
+    *,
+    query: str,
+    truth: GroundTruth,
+    llm_client: VLMClient | None = None,
+    on_step: Callable[[Step], None] | None = None,
+) -> Episode:
     from apvlm.methods.tgcsr import TGCSRConfig, run_tgcsr
 
     tgcsr = dataclasses.replace(TGCSRConfig(), confidence_threshold=config.confidence_threshold)
@@ -236,12 +263,23 @@ def _tgcsr_ground_truth(policy: str, world: World, truth: GroundTruth, *, seed: 
 _NBV_SPACE = ACTION_SPACES["3Dx"]  # the candidates NBV scores (NBVConfig's default)
 
 
-def _run_nbv(world: World, client: VLMClient, config: AgentConfig, *, query: str, truth: GroundTruth,
-             llm_client: VLMClient | None = None, on_step: Callable[[Step], None] | None = None) -> Episode:
+def _run_nbv(
+    world: World,
+    client: VLMClient,
+    config: AgentConfig,
+    *,
+    query: str,
+    truth: GroundTruth,
+    llm_client: VLMClient | None = None,
+    on_step: Callable[[Step], None] | None = None,
+) -> Episode:
     from apvlm.methods.nbv import NBVConfig, run_nbv
 
-    nbv = NBVConfig(action_space=_NBV_SPACE.name, confidence_threshold=config.confidence_threshold,
-                    max_iterations=config.max_iterations)
+    nbv = NBVConfig(
+        action_space=_NBV_SPACE.name,
+        confidence_threshold=config.confidence_threshold,
+        max_iterations=config.max_iterations,
+    )
     return run_nbv(world, client, nbv, query=query, truth=truth, on_step=on_step)
 
 
@@ -257,17 +295,36 @@ _AP_VLM_DESCRIPTIONS = {
 }
 
 _METHODS: list[Method] = [
-    *(Method(name=space.name, kind="ap-vlm", description=_AP_VLM_DESCRIPTIONS[space.name],
-             run=partial(_run_ap_vlm, space), ground_truth_client=partial(_space_ground_truth, space),
-             space=space, has_mode=True, calls_between_views=space.moves)
-      for space in ACTION_SPACES.values()),
-    Method(name="TGCSR", kind="baseline",
-           description="Kwon et al. 2024: five fixed cameras, a language model asking the VLM about them",
-           run=_run_tgcsr, ground_truth_client=_tgcsr_ground_truth, takes_llm=True),
-    Method(name="NBV", kind="baseline",
-           description="information-gain next-best view over the 3Dx candidates (after Breyer et al. 2022)",
-           run=_run_nbv, ground_truth_client=partial(_space_ground_truth, _NBV_SPACE), space=_NBV_SPACE,
-           calls_between_views=False),
+    *(
+        Method(
+            name=space.name,
+            kind="ap-vlm",
+            description=_AP_VLM_DESCRIPTIONS[space.name],
+            run=partial(_run_ap_vlm, space),
+            ground_truth_client=partial(_space_ground_truth, space),
+            space=space,
+            has_mode=True,
+            calls_between_views=space.moves,
+        )
+        for space in ACTION_SPACES.values()
+    ),
+    Method(
+        name="TGCSR",
+        kind="baseline",
+        description="Kwon et al. 2024: five fixed cameras, a language model asking the VLM about them",
+        run=_run_tgcsr,
+        ground_truth_client=_tgcsr_ground_truth,
+        takes_llm=True,
+    ),
+    Method(
+        name="NBV",
+        kind="baseline",
+        description="information-gain next-best view over the 3Dx candidates (after Breyer et al. 2022)",
+        run=_run_nbv,
+        ground_truth_client=partial(_space_ground_truth, _NBV_SPACE),
+        space=_NBV_SPACE,
+        calls_between_views=False,
+    ),
 ]
 
 _POLICIES = [

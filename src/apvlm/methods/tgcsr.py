@@ -37,8 +37,8 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import BeforeValidator, Field
 
-from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.core.geometry import look_at_rotation, make_transform
+from apvlm.episode.loop import AgentConfig, Episode, Step, conclude
 from apvlm.methods.ground_truth import GroundTruthBackend
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.conversation import Conversation, RawReply
@@ -133,8 +133,9 @@ class TGCSRConfig:
 _DESCRIPTIONS = {
     "top": "above the table at {top_h:.2f} m, looking straight down; the first image",
     "front": "{h:.0f} cm above the table on the robot's side of the objects, looking at them horizontally",
-    "back": ("{h:.0f} cm above the table on the far side of the objects, looking at them horizontally, "
-             "towards the robot"),
+    "back": (
+        "{h:.0f} cm above the table on the far side of the objects, looking at them horizontally, towards the robot"
+    ),
     "left": "{h:.0f} cm above the table on the left of the objects, looking at them horizontally",
     "right": "{h:.0f} cm above the table on the right of the objects, looking at them horizontally",
 }
@@ -168,8 +169,10 @@ def fixed_views(truth: GroundTruth, config: TGCSRConfig = TGCSRConfig()) -> dict
 
 
 def _view_text(config: TGCSRConfig) -> dict[str, str]:
-    return {name: text.format(h=100 * config.camera_height, top_h=config.top_position[2])
-            for name, text in _DESCRIPTIONS.items()}
+    return {
+        name: text.format(h=100 * config.camera_height, top_h=config.top_position[2])
+        for name, text in _DESCRIPTIONS.items()
+    }
 
 
 # Context lines start with "[<view> camera]" so a reader (and the ground truth) sees which
@@ -178,9 +181,16 @@ _CONTEXT_TAG = re.compile(r"\[(top|front|back|left|right) camera\]")
 _CAMERA_LINE = re.compile(r"^Camera: (top|front|back|left|right)\b", re.MULTILINE)
 
 
-def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig(), *, query: str,
-              truth: GroundTruth, llm_client: VLMClient | None = None,
-              on_step: Callable[[Step], None] | None = None) -> Episode:
+def run_tgcsr(
+    world: World,
+    client: VLMClient,
+    config: TGCSRConfig = TGCSRConfig(),
+    *,
+    query: str,
+    truth: GroundTruth,
+    llm_client: VLMClient | None = None,
+    on_step: Callable[[Step], None] | None = None,
+) -> Episode:
     """Run one TGCSR episode; the arm stays at home.
 
     Args:
@@ -212,18 +222,33 @@ def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig
     top = truth.render_view(views["top"])
     step = Step(index=0, T_base_cam=views["top"], observation=top)
     steps = [step]
-    record = call(step, client, Request("tgcsr_describe",
-                                        {"query": query, "view": "top", "view_description": texts["top"]},
-                                        [(top.rgb, "The top camera's image")], reply_model=TGCSRDescription))
+    record = call(
+        step,
+        client,
+        Request(
+            "tgcsr_describe",
+            {"query": query, "view": "top", "view_description": texts["top"]},
+            [(top.rgb, "The top camera's image")],
+            reply_model=TGCSRDescription,
+        ),
+    )
     described = record.reply_as(TGCSRDescription)
     context = [f"[top camera] Scene description: {described.description if described else '(no description)'}"]
     views_used: set[ViewName] = {"top"}
     step.outcome = "described" if described else f"no_description: describe call {record.outcome}"
     step.attempts.append(context[0])
     for round_ in range(1, config.max_rounds + 1):
-        request = Request("tgcsr_question", {"query": query, "context": "\n".join(context), "views": views_list,
-                                             "round": str(round_), "max_rounds": str(config.max_rounds)},
-                          reply_model=TGCSRQuestion)
+        request = Request(
+            "tgcsr_question",
+            {
+                "query": query,
+                "context": "\n".join(context),
+                "views": views_list,
+                "round": str(round_),
+                "max_rounds": str(config.max_rounds),
+            },
+            reply_model=TGCSRQuestion,
+        )
         record = llm.complete(request)
         asked = record.reply_as(TGCSRQuestion)
         if asked is None or asked.ready:
@@ -236,27 +261,35 @@ def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig
         step = Step(index=round_, T_base_cam=views[asked.view], observation=view)
         steps.append(step)
         step.calls.append(record)
-        record = call(step, client, Request("tgcsr_view_answer",
-                                            {"query": query, "question": asked.question, "view": asked.view,
-                                             "view_description": texts[asked.view]},
-                                            [(view.rgb, f"The {asked.view} camera's image")],
-                                            reply_model=TGCSRViewAnswer))
+        record = call(
+            step,
+            client,
+            Request(
+                "tgcsr_view_answer",
+                {"query": query, "question": asked.question, "view": asked.view, "view_description": texts[asked.view]},
+                [(view.rgb, f"The {asked.view} camera's image")],
+                reply_model=TGCSRViewAnswer,
+            ),
+        )
         view_answer = record.reply_as(TGCSRViewAnswer)
-        line = (f"[{asked.view} camera] Q: {asked.question} A: "
-                + (view_answer.answer if view_answer else f"(no answer: {record.outcome})"))
+        line = f"[{asked.view} camera] Q: {asked.question} A: " + (
+            view_answer.answer if view_answer else f"(no answer: {record.outcome})"
+        )
         context.append(line)
         views_used.add(asked.view)
         step.attempts.append(line)
         step.outcome = f"asked the {asked.view} camera"
 
     last = steps[-1]
-    record = call(last, llm, Request("tgcsr_final", {"query": query, "context": "\n".join(context)},
-                                     reply_model=TGCSRFinal))
+    record = call(
+        last, llm, Request("tgcsr_final", {"query": query, "context": "\n".join(context)}, reply_model=TGCSRFinal)
+    )
     final = record.reply_as(TGCSRFinal)
     answer, confidence, termination = "", 0.0, "not_answered"
     if final is not None:
-        last.analysis = AnalyzerReply(reasoning=final.reasoning, answerable=final.answerable,
-                                      answer=final.answer, confidence=final.confidence)
+        last.analysis = AnalyzerReply(
+            reasoning=final.reasoning, answerable=final.answerable, answer=final.answer, confidence=final.confidence
+        )
         if final.answerable and final.answer:
             answer, confidence = final.answer, final.confidence
             if final.confidence >= config.confidence_threshold:
@@ -270,8 +303,7 @@ def run_tgcsr(world: World, client: VLMClient, config: TGCSRConfig = TGCSRConfig
         truth,
         query=query,
         method="TGCSR",
-        config=AgentConfig(max_iterations=config.max_rounds,
-                           confidence_threshold=config.confidence_threshold),
+        config=AgentConfig(max_iterations=config.max_rounds, confidence_threshold=config.confidence_threshold),
         steps=steps,
         trajectory=trajectory,
         termination=termination,
@@ -306,8 +338,14 @@ class TGCSRGroundTruth(GroundTruthBackend):
         rng: The random spec's choices.
     """
 
-    def __init__(self, kind: str, truth: GroundTruth, config: TGCSRConfig = TGCSRConfig(), *,
-                 rng: np.random.Generator | None = None) -> None:
+    def __init__(
+        self,
+        kind: str,
+        truth: GroundTruth,
+        config: TGCSRConfig = TGCSRConfig(),
+        *,
+        rng: np.random.Generator | None = None,
+    ) -> None:
         super().__init__(kind, truth)
         self.views = fixed_views(truth, config)
         self.rng = rng if rng is not None else np.random.default_rng(0)
@@ -322,16 +360,20 @@ class TGCSRGroundTruth(GroundTruthBackend):
         where = f" inside the {target.inside}" if target.inside else ""
         return f"a {self.truth.scene.answers[0]}{where}"
 
-    def send(self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict,
-             timeout_s: float) -> RawReply:
+    def send(
+        self, conversation: Conversation, *, schema: dict, schema_name: str, params: dict, timeout_s: float
+    ) -> RawReply:
         text = conversation[0].text
         asked = set(_CONTEXT_TAG.findall(text))
         seen = sorted(v for v in asked if self.shows_target(v))
         reply: dict[str, object]
         if schema_name == "TGCSRDescription":
             pixels = self.truth.visible_pixels(self.views["top"])
-            names = [f"a {self.truth.scene.object(n).kind} ({n})" for n, px in pixels.items()
-                     if px > 0 and n != self.truth.scene.target.name]
+            names = [
+                f"a {self.truth.scene.object(n).kind} ({n})"
+                for n, px in pixels.items()
+                if px > 0 and n != self.truth.scene.target.name
+            ]
             description = "On the table: " + (", ".join(names) or "nothing recognisable") + "."
             if self.shows_target("top"):
                 description += f" There is {self._target_words()}."
@@ -339,28 +381,46 @@ class TGCSRGroundTruth(GroundTruthBackend):
         elif schema_name == "TGCSRQuestion":
             left = [v for v in VIEW_NAMES if v not in asked]
             if seen or not left:
-                reply = {"reasoning": "seen" if seen else "no camera left", "ready": True, "question": "",
-                         "view": "top"}
+                reply = {
+                    "reasoning": "seen" if seen else "no camera left",
+                    "ready": True,
+                    "question": "",
+                    "view": "top",
+                }
             else:
                 if self.backend == "oracle":
                     view = max(left, key=lambda v: (self._pixels[v], -VIEW_NAMES.index(v)))
                 else:
                     view = left[int(self.rng.integers(len(left)))]
-                reply = {"reasoning": f"ground truth: the {view} camera shows ~{self._pixels[view]} px of the target",
-                         "ready": False, "question": self.truth.scene.query, "view": view}
+                reply = {
+                    "reasoning": f"ground truth: the {view} camera shows ~{self._pixels[view]} px of the target",
+                    "ready": False,
+                    "question": self.truth.scene.query,
+                    "view": view,
+                }
         elif schema_name == "TGCSRViewAnswer":
             match = _CAMERA_LINE.search(text)
             view = match.group(1) if match else "top"
             if self.shows_target(view):
-                reply = {"reasoning": f"target covers {self._pixels[view]} px", "visible": True,
-                         "answer": f"There is {self._target_words()}."}
+                reply = {
+                    "reasoning": f"target covers {self._pixels[view]} px",
+                    "visible": True,
+                    "answer": f"There is {self._target_words()}.",
+                }
             else:
-                reply = {"reasoning": f"target covers {self._pixels[view]} px", "visible": False,
-                         "answer": "It cannot be seen from this camera."}
+                reply = {
+                    "reasoning": f"target covers {self._pixels[view]} px",
+                    "visible": False,
+                    "answer": "It cannot be seen from this camera.",
+                }
         elif schema_name == "TGCSRFinal":
             if seen:
-                reply = {"reasoning": f"the {seen[0]} camera shows it", "answerable": True,
-                         "answer": self.truth.scene.answers[0], "confidence": 1.0}
+                reply = {
+                    "reasoning": f"the {seen[0]} camera shows it",
+                    "answerable": True,
+                    "answer": self.truth.scene.answers[0],
+                    "confidence": 1.0,
+                }
             else:
                 reply = {"reasoning": "no camera shows it", "answerable": False, "answer": "", "confidence": 0.0}
         else:

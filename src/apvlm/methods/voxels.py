@@ -23,8 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from apvlm.perception.camera import Intrinsics
 from apvlm.core.errors import ApvlmError
+from apvlm.perception.camera import Intrinsics
 
 __all__ = ["UNKNOWN", "FREE", "OCCUPIED", "VoxelMapError", "Box", "VoxelMap", "ray_box_interval"]
 
@@ -60,8 +60,9 @@ class Box:
     def corners(self) -> np.ndarray:
         """(8, 3) corners [m]."""
         lo, hi = np.asarray(self.lo), np.asarray(self.hi)
-        return np.array([[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]]
-                         for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        return np.array(
+            [[(lo, hi)[i][0], (lo, hi)[j][1], (lo, hi)[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)]
+        )
 
     @classmethod
     def around(cls, points: np.ndarray, *, margin: float = 0.0) -> Box:
@@ -186,8 +187,7 @@ class VoxelMap:
 
     # -- fusion ---------------------------------------------------------------------------------
 
-    def integrate(self, depth: np.ndarray, T_base_cam: np.ndarray, intrinsics: Intrinsics, *,
-                  stride: int = 4) -> int:
+    def integrate(self, depth: np.ndarray, T_base_cam: np.ndarray, intrinsics: Intrinsics, *, stride: int = 4) -> int:
         """Fuse one depth image.
 
         Args:
@@ -202,10 +202,12 @@ class VoxelMap:
         depth = np.asarray(depth, dtype=np.float64)
         if depth.shape != (intrinsics.height, intrinsics.width):
             raise VoxelMapError(f"depth is {depth.shape}, the intrinsics say {(intrinsics.height, intrinsics.width)}")
-        v, u = np.mgrid[stride // 2:intrinsics.height:stride, stride // 2:intrinsics.width:stride]
+        v, u = np.mgrid[stride // 2 : intrinsics.height : stride, stride // 2 : intrinsics.width : stride]
         d = depth[v, u].ravel()
-        rays_cam = np.stack([(u.ravel() - intrinsics.cx) / intrinsics.fx,
-                             (v.ravel() - intrinsics.cy) / intrinsics.fy, np.ones(d.size)], axis=1)
+        rays_cam = np.stack(
+            [(u.ravel() - intrinsics.cx) / intrinsics.fx, (v.ravel() - intrinsics.cy) / intrinsics.fy, np.ones(d.size)],
+            axis=1,
+        )
         norms = np.linalg.norm(rays_cam, axis=1)
         t_hit = d * norms  # depth is along the optical axis; t is along the ray
         returned = np.isfinite(t_hit) & (d > 0.0) & (t_hit <= self.max_range)
@@ -245,9 +247,17 @@ class VoxelMap:
 
     # -- ray casting ----------------------------------------------------------------------------
 
-    def count_revealed(self, origins: np.ndarray, directions: np.ndarray, t_far: np.ndarray, *, roi: Box,
-                       states: np.ndarray | None = None, unknown_blocks: bool = False,
-                       max_samples: int = 4_000_000) -> np.ndarray:
+    def count_revealed(
+        self,
+        origins: np.ndarray,
+        directions: np.ndarray,
+        t_far: np.ndarray,
+        *,
+        roi: Box,
+        states: np.ndarray | None = None,
+        unknown_blocks: bool = False,
+        max_samples: int = 4_000_000,
+    ) -> np.ndarray:
         """How many distinct unknown cells of ``roi`` each view's rays reach.
 
         Each ray runs from its view's origin to ``t_far``, through free and unknown cells, and
@@ -272,8 +282,10 @@ class VoxelMap:
         t_far = np.asarray(t_far, dtype=np.float32)
         n_views, n_rays = t_far.shape
         if directions.shape != (n_views, n_rays, 3) or origins.shape != (n_views, 3):
-            raise VoxelMapError(f"origins {origins.shape}, directions {directions.shape} and t_far {t_far.shape} "
-                                "must be (C, 3), (C, R, 3) and (C, R)")
+            raise VoxelMapError(
+                f"origins {origins.shape}, directions {directions.shape} and t_far {t_far.shape} "
+                "must be (C, 3), (C, R, 3) and (C, R)"
+            )
         gains = np.zeros(n_views, dtype=np.int64)
         if n_views == 0 or not np.any(t_far > 0):
             return gains

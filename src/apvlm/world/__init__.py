@@ -8,5 +8,15 @@ from apvlm.world.check import WorldCheckError, check_world
 from apvlm.world.ground_truth import GroundTruth, ObjectPose, WorldWithTruth
 from apvlm.world.protocol import Motion, Observation, PlanCheck, WorkspaceBounds, World
 
-__all__ = ["GroundTruth", "Motion", "ObjectPose", "Observation", "PlanCheck", "WorkspaceBounds", "World",
-           "WorldCheckError", "WorldWithTruth", "check_world"]
+__all__ = [
+    "GroundTruth",
+    "Motion",
+    "ObjectPose",
+    "Observation",
+    "PlanCheck",
+    "WorkspaceBounds",
+    "World",
+    "WorldCheckError",
+    "WorldWithTruth",
+    "check_world",
+]

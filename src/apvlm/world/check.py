@@ -116,8 +116,9 @@ def _check_home(world: World, *, tol_m: float, tol_deg: float) -> None:
         raise _fail(check, f"go_home() must return a Motion, got {type(motion).__name__}")
     if not motion.ok:
         raise _fail(check, f"go_home() was refused: {motion.reason}")
-    near, apart = _near(_pose(world, check), _rigid(check, "world.T_base_home", world.T_base_home),
-                        tol_m=tol_m, tol_deg=tol_deg)
+    near, apart = _near(
+        _pose(world, check), _rigid(check, "world.T_base_home", world.T_base_home), tol_m=tol_m, tol_deg=tol_deg
+    )
     if not near:
         raise _fail(check, f"after go_home() the camera and T_base_home are {apart}")
 
@@ -134,8 +135,11 @@ def _check_observation(world: World) -> Observation:
         raise _fail(check, f"rgb must be ({K.height}, {K.width}, 3) uint8 to match the intrinsics, got {got}")
     if obs.depth is not None:
         depth = obs.depth
-        if (not isinstance(depth, np.ndarray) or depth.shape != (K.height, K.width)
-                or not np.issubdtype(depth.dtype, np.floating)):
+        if (
+            not isinstance(depth, np.ndarray)
+            or depth.shape != (K.height, K.width)
+            or not np.issubdtype(depth.dtype, np.floating)
+        ):
             got = f"{getattr(depth, 'shape', None)} {getattr(depth, 'dtype', type(depth).__name__)}"
             raise _fail(check, f"depth must be None or ({K.height}, {K.width}) floating point [m], got {got}")
         if np.any(depth < 0):  # NaN (no reading) compares False and is allowed
@@ -155,8 +159,11 @@ def _check_frames(world: World, obs: Observation, *, tolerance_px: float) -> int
     layout, K = world.markers, world.intrinsics
     detections = detect_markers(obs.rgb, layout, K)
     if not detections:
-        raise _fail(check, "no marker of the layout is detected in the home view, so the camera pose cannot be "
-                           "checked against the image")
+        raise _fail(
+            check,
+            "no marker of the layout is detected in the home view, so the camera pose cannot be "
+            "checked against the image",
+        )
     T_cam_base = invert_transform(obs.T_base_cam)
     rvec, _ = cv2.Rodrigues(T_cam_base[:3, :3])
     corners_marker = np.c_[marker_object_points(layout.size), np.ones(4)]
@@ -165,13 +172,17 @@ def _check_frames(world: World, obs: Observation, *, tolerance_px: float) -> int
         corners_base = (layout.by_id(det.id).T_base_marker @ corners_marker.T).T[:, :3]
         z = corners_base @ T_cam_base[2, :3] + T_cam_base[2, 3]
         if np.any(z <= 0):
-            raise _fail(check, f"marker {det.id} is detected in the image but lies behind the camera by "
-                               f"T_base_cam; {hint}")
+            raise _fail(
+                check, f"marker {det.id} is detected in the image but lies behind the camera by T_base_cam; {hint}"
+            )
         projected, _ = cv2.projectPoints(corners_base, rvec, T_cam_base[:3, 3], K.K, K.distortion)
         error = float(np.linalg.norm(projected.reshape(4, 2) - det.corners_px, axis=1).max())
         if error > tolerance_px:
-            raise _fail(check, f"marker {det.id}'s corners projected with the intrinsics and T_base_cam are "
-                               f"{error:.1f} px from its ArUco detection (tolerance {tolerance_px} px); {hint}")
+            raise _fail(
+                check,
+                f"marker {det.id}'s corners projected with the intrinsics and T_base_cam are "
+                f"{error:.1f} px from its ArUco detection (tolerance {tolerance_px} px); {hint}",
+            )
     return len(detections)
 
 
@@ -201,8 +212,10 @@ def _check_refusal(world: World, T_outside: np.ndarray) -> None:
     if not isinstance(motion, Motion):
         raise _fail(check, f"move_camera() must return a Motion, got {type(motion).__name__}")
     if motion.ok:
-        raise _fail(check, f"move_camera() accepted a target outside the world's bounds at "
-                           f"{np.round(T_outside[:3, 3], 3).tolist()} m")
+        raise _fail(
+            check,
+            f"move_camera() accepted a target outside the world's bounds at {np.round(T_outside[:3, 3], 3).tolist()} m",
+        )
     if not (isinstance(motion.reason, str) and motion.reason):
         raise _fail(check, "a refused motion must say why (Motion.reason)")
     if len(motion.camera_path) != 0:
@@ -228,8 +241,9 @@ def _check_motion(world: World, T_target: np.ndarray, *, tol_m: float, tol_deg: 
     if not (motion.length >= 0.0 and motion.duration >= 0.0):
         raise _fail(check, f"length and duration must not be negative, got {motion.length}, {motion.duration}")
     obs = _call(check, "observe() after a motion", world.observe)
-    same, apart = _near(_rigid(check, "observe().T_base_cam", obs.T_base_cam), _pose(world, check),
-                        tol_m=1e-6, tol_deg=1e-4)
+    same, apart = _near(
+        _rigid(check, "observe().T_base_cam", obs.T_base_cam), _pose(world, check), tol_m=1e-6, tol_deg=1e-4
+    )
     if not same:
         raise _fail(check, f"after a motion, observe().T_base_cam and world.T_base_cam are {apart}")
     _check_home(world, tol_m=tol_m, tol_deg=tol_deg)
@@ -268,10 +282,16 @@ def _check_determinism(factory: Callable[[int], World], seed: int, T_target: np.
             w.close()
 
 
-def check_world(world: World, *, factory: Callable[[int], World] | None = None, seed: int = 0,
-                marker_tolerance_px: float = 3.0, pose_tolerance_m: float = 0.002,
-                pose_tolerance_deg: float = 1.0, probe_offset_m: tuple[float, float, float] = (0.0, 0.0, -0.1),
-                ) -> None:
+def check_world(
+    world: World,
+    *,
+    factory: Callable[[int], World] | None = None,
+    seed: int = 0,
+    marker_tolerance_px: float = 3.0,
+    pose_tolerance_m: float = 0.002,
+    pose_tolerance_deg: float = 1.0,
+    probe_offset_m: tuple[float, float, float] = (0.0, 0.0, -0.1),
+) -> None:
     """Hold ``world`` to the World contract (see the module docs); returns when it meets it.
 
     Args:
@@ -296,8 +316,11 @@ def check_world(world: World, *, factory: Callable[[int], World] | None = None, 
     T_outside = _outside_target(world)
     reachable = _plan_check(world, T_probe, "a reachable target")
     if not reachable.ok:
-        raise _fail("check without moving", f"the home view moved by {list(probe_offset_m)} m is refused "
-                                            f"({reachable.reason}); give a probe_offset_m the arm can reach")
+        raise _fail(
+            "check without moving",
+            f"the home view moved by {list(probe_offset_m)} m is refused "
+            f"({reachable.reason}); give a probe_offset_m the arm can reach",
+        )
     if _plan_check(world, T_outside, "a target outside the bounds").ok:
         raise _fail("check without moving", "check_camera() accepts a target outside the world's bounds")
     _check_refusal(world, T_outside)

@@ -60,12 +60,10 @@ class GroundTruth(Protocol):
     scene: Scene
 
     @property
-    def T_base_goal(self) -> np.ndarray:
-        ...
+    def T_base_goal(self) -> np.ndarray: ...
 
     @property
-    def answerable_pixels(self) -> int:
-        ...
+    def answerable_pixels(self) -> int: ...
 
     def objects(self) -> tuple[ObjectPose, ...]:
         """Every object of the scene as placed for this trial, in the scene file's order."""

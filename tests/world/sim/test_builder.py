@@ -17,6 +17,7 @@ def test_a_camera_without_its_mount_is_a_config_error_naming_the_fix():
     placement = place_scene(load_scene("tin_upright"))
     with pytest.raises(ConfigError, match=r"mount is not set.*with_mount"):
         build_model(resolve_model("panda"), robot, placement, camera=CameraConfig(), markers=default_layout())
-    built = build_model(resolve_model("panda"), robot, placement, camera=with_mount(CameraConfig(), robot),
-                        markers=default_layout())
+    built = build_model(
+        resolve_model("panda"), robot, placement, camera=with_mount(CameraConfig(), robot), markers=default_layout()
+    )
     assert mujoco.mj_name2id(built.model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA) >= 0

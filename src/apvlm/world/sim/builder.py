@@ -18,8 +18,8 @@ import mujoco
 import numpy as np
 
 from apvlm.core.errors import ConfigError
-from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.core.geometry import euler_xyz_to_matrix, make_transform, matrix_to_quat, quat_to_matrix
+from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.perception.marker_layout import MarkerLayout, card_size, marker_image
 from apvlm.world.sim.placement import Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
@@ -162,14 +162,15 @@ def _add_environment(spec: mujoco.MjSpec) -> None:
 
 def _add_wrist_camera(spec: mujoco.MjSpec, robot: RobotSpec, camera: CameraConfig) -> None:
     if camera.mount_pos is None or camera.mount_euler_deg is None:
-        raise ConfigError("the wrist camera's mount is not set; fill in the robot's default with "
-                          "apvlm.world.sim.robots.with_mount(camera, robot)")
+        raise ConfigError(
+            "the wrist camera's mount is not set; fill in the robot's default with "
+            "apvlm.world.sim.robots.with_mount(camera, robot)"
+        )
     body = spec.body(robot.flange_body)
     T_flange_cam = make_transform(euler_xyz_to_matrix(np.deg2rad(camera.mount_euler_deg)), camera.mount_pos)
     T_body_cam = _flange_in_body(spec, robot) @ T_flange_cam
     R = T_body_cam[:3, :3]
-    body.add_site(name=WRIST_SITE, pos=T_body_cam[:3, 3], quat=matrix_to_quat(R), size=[0.005, 0.005, 0.005],
-                  group=4)
+    body.add_site(name=WRIST_SITE, pos=T_body_cam[:3, 3], quat=matrix_to_quat(R), size=[0.005, 0.005, 0.005], group=4)
     body.add_camera(
         name=WRIST_CAMERA, pos=T_body_cam[:3, 3], quat=matrix_to_quat(opencv_to_mujoco(R)), fovy=camera.fovy_deg
     )
@@ -216,9 +217,7 @@ def build_model(
         for p in placement.objects
     }
     base_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, robot.base_body)
-    robot_bodies = frozenset(
-        b for b in range(model.nbody) if b == base_id or _is_descendant(model, b, base_id)
-    )
+    robot_bodies = frozenset(b for b in range(model.nbody) if b == base_id or _is_descendant(model, b, base_id))
     qpos_ids = np.array([model.jnt_qposadr[model.joint(j).id] for j in robot.joints])
     fixed = {int(model.jnt_qposadr[model.joint(j).id]): v for j, v in robot.fixed_qpos.items()}
     return BuiltModel(model, object_bodies, robot_bodies, qpos_ids, fixed)

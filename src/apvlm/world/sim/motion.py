@@ -12,6 +12,7 @@ planner only says what would happen.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import mink
@@ -20,7 +21,7 @@ import numpy as np
 
 from apvlm.core.errors import ApvlmError
 from apvlm.core.geometry import make_transform, matrix_to_quat, path_length, rotation_angle
-from apvlm.world.sim.builder import BuiltModel, WRIST_SITE
+from apvlm.world.sim.builder import WRIST_SITE, BuiltModel
 
 __all__ = ["IKResult", "Plan", "MotionPlanner"]
 
@@ -45,8 +46,9 @@ class IKResult:
 
     def __post_init__(self) -> None:
         if self.ok != (self.reason is None):  # a refusal the planner cannot explain is a bug
-            raise ApvlmError(f"an IK result has a reason exactly when it failed, got ok={self.ok}, "
-                             f"reason={self.reason!r}")
+            raise ApvlmError(
+                f"an IK result has a reason exactly when it failed, got ok={self.ok}, reason={self.reason!r}"
+            )
 
 
 @dataclass(frozen=True)
@@ -161,8 +163,9 @@ class MotionPlanner:
 
     def _solve_from(self, seed: np.ndarray, T_target: np.ndarray, *, iterations: int | None = None) -> np.ndarray:
         self._configuration.update(seed.copy())
-        self._task.set_target(mink.SE3.from_rotation_and_translation(
-            mink.SO3(matrix_to_quat(T_target[:3, :3])), T_target[:3, 3]))
+        self._task.set_target(
+            mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T_target[:3, :3])), T_target[:3, 3])
+        )
         self._posture.set_target(seed)
         dt = 0.2
         for _ in range(iterations or self.max_iterations):
@@ -269,4 +272,4 @@ class MotionPlanner:
         pe, oe = self._errors(path[-1], T_goal)
         if pe > self.position_tolerance or oe > self.orientation_tolerance:
             return None
-        return np.vstack([self._segment(a, b)[:-1] for a, b in zip(path[:-1], path[1:])] + [path[-1][None]])
+        return np.vstack([self._segment(a, b)[:-1] for a, b in itertools.pairwise(path)] + [path[-1][None]])

@@ -8,6 +8,7 @@ z = 0, the opening (for containers) at the top.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -91,14 +92,12 @@ def _mug(d: dict[str, float]) -> ObjectShape:
     arc = np.linspace(-0.45 * np.pi, 0.45 * np.pi, 6)
     reach, centre = 0.35 * h, 0.5 * h
     points = [np.array([-r - reach * np.cos(a) + 0.004, 0.0, centre + reach * np.sin(a) * 1.1]) for a in arc]
-    for p, q in zip(points[:-1], points[1:]):
+    for p, q in itertools.pairwise(points):
         axis = q - p
         length = float(np.linalg.norm(axis))
         R = _align_z(axis / length)
         parts.append(Part("capsule", (0.006, 0.5 * length), 0.5 * (p + q), R))
-    return ObjectShape(
-        tuple(parts), (0.75, 0.12, 0.10, 1.0), floor, r - t, h, 0.5 * h, r + reach + 0.006
-    )
+    return ObjectShape(tuple(parts), (0.75, 0.12, 0.10, 1.0), floor, r - t, h, 0.5 * h, r + reach + 0.006)
 
 
 def _cup(d: dict[str, float]) -> ObjectShape:
@@ -130,8 +129,9 @@ def _bowl(d: dict[str, float]) -> ObjectShape:
 
 def _ball(d: dict[str, float]) -> ObjectShape:
     r = d["radius"]
-    return ObjectShape((Part("sphere", (r,), np.array([0.0, 0.0, r])),), (0.96, 0.96, 0.94, 1.0),
-                       half_height=r, footprint_radius=r)
+    return ObjectShape(
+        (Part("sphere", (r,), np.array([0.0, 0.0, r])),), (0.96, 0.96, 0.94, 1.0), half_height=r, footprint_radius=r
+    )
 
 
 def _strawberry(d: dict[str, float]) -> ObjectShape:
@@ -161,31 +161,52 @@ def _lego(d: dict[str, float]) -> ObjectShape:
         for j in range(2):
             pos = np.array([(i + 0.5) * x / nx - x / 2, (j + 0.5) * pitch - y / 2, z + stud_h / 2])
             parts.append(Part("cylinder", (stud_r, stud_h / 2), pos))
-    return ObjectShape(tuple(parts), (0.95, 0.80, 0.05, 1.0), half_height=(z + stud_h) / 2,
-                       footprint_radius=0.5 * np.hypot(x, y))
+    return ObjectShape(
+        tuple(parts), (0.95, 0.80, 0.05, 1.0), half_height=(z + stud_h) / 2, footprint_radius=0.5 * np.hypot(x, y)
+    )
 
 
 def _cube(d: dict[str, float]) -> ObjectShape:
     e = d["edge"]
-    return ObjectShape((Part("box", (e / 2,) * 3, np.array([0.0, 0.0, e / 2])),), (0.1, 0.6, 0.2, 1.0),
-                       half_height=e / 2, footprint_radius=e / np.sqrt(2))
+    return ObjectShape(
+        (Part("box", (e / 2,) * 3, np.array([0.0, 0.0, e / 2])),),
+        (0.1, 0.6, 0.2, 1.0),
+        half_height=e / 2,
+        footprint_radius=e / np.sqrt(2),
+    )
 
 
 def _box(d: dict[str, float]) -> ObjectShape:
     x, y, z = d["x"], d["y"], d["z"]
-    return ObjectShape((Part("box", (x / 2, y / 2, z / 2), np.array([0.0, 0.0, z / 2])),), (0.55, 0.40, 0.25, 1.0),
-                       half_height=z / 2, footprint_radius=0.5 * np.hypot(x, y))
+    return ObjectShape(
+        (Part("box", (x / 2, y / 2, z / 2), np.array([0.0, 0.0, z / 2])),),
+        (0.55, 0.40, 0.25, 1.0),
+        half_height=z / 2,
+        footprint_radius=0.5 * np.hypot(x, y),
+    )
 
 
 def _cylinder(d: dict[str, float]) -> ObjectShape:
     r, h = d["radius"], d["height"]
-    return ObjectShape((Part("cylinder", (r, h / 2), np.array([0.0, 0.0, h / 2])),), (0.3, 0.3, 0.35, 1.0),
-                       half_height=h / 2, footprint_radius=r)
+    return ObjectShape(
+        (Part("cylinder", (r, h / 2), np.array([0.0, 0.0, h / 2])),),
+        (0.3, 0.3, 0.35, 1.0),
+        half_height=h / 2,
+        footprint_radius=r,
+    )
 
 
 _BUILDERS = {
-    "mug": _mug, "cup": _cup, "tin": _tin, "bowl": _bowl, "ball": _ball, "strawberry": _strawberry,
-    "lego": _lego, "cube": _cube, "box": _box, "cylinder": _cylinder,
+    "mug": _mug,
+    "cup": _cup,
+    "tin": _tin,
+    "bowl": _bowl,
+    "ball": _ball,
+    "strawberry": _strawberry,
+    "lego": _lego,
+    "cube": _cube,
+    "box": _box,
+    "cylinder": _cylinder,
 }
 
 
@@ -220,4 +241,3 @@ def support_min_z(part: Part, R_world_obj: np.ndarray, p_world_obj: np.ndarray) 
     if part.type == "capsule":
         return float(c[2] - (half * az + radius))
     raise ValueError(f"unknown part type {part.type!r}")
-

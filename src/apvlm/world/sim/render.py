@@ -8,8 +8,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.core.geometry import matrix_to_quat
+from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.world.sim.builder import FREE_CAMERA, WRIST_CAMERA
 
 __all__ = ["SceneRenderer"]

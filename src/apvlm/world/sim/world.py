@@ -16,11 +16,11 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from apvlm.perception.camera import Intrinsics
 from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import path_length
-from apvlm.perception.marker_layout import MarkerLayout, default_layout
 from apvlm.core.scene import Scene
+from apvlm.perception.camera import Intrinsics
+from apvlm.perception.marker_layout import MarkerLayout, default_layout
 from apvlm.world.ground_truth import ObjectPose
 from apvlm.world.protocol import HOME_POSITION, Motion, Observation, PlanCheck, WorkspaceBounds, home_pose
 from apvlm.world.sim.builder import BuiltModel, build_model
@@ -118,7 +118,7 @@ class SimWorld:
             renderer.close()
         self._lookahead.clear()
 
-    def __enter__(self) -> "SimWorld":
+    def __enter__(self) -> SimWorld:
         return self
 
     def __exit__(self, *exc) -> None:
@@ -191,8 +191,13 @@ class SimWorld:
     def object_pose(self, name: str) -> ObjectPose:
         """The object called ``name`` as placed for this trial."""
         placed = self.placement.by_name(name)
-        return ObjectPose(name=name, inside=placed.spec.inside, T_base_obj=placed.T_base_obj,
-                          footprint_radius=placed.shape.footprint_radius, half_height=placed.shape.half_height)
+        return ObjectPose(
+            name=name,
+            inside=placed.spec.inside,
+            T_base_obj=placed.T_base_obj,
+            footprint_radius=placed.shape.footprint_radius,
+            half_height=placed.shape.half_height,
+        )
 
     # -- motion ---------------------------------------------------------------------------------
 
