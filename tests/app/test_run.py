@@ -28,7 +28,7 @@ def test_run_one_returns_the_episode_and_its_record_and_prints_nothing(tmp_path,
     assert capsys.readouterr() == ("", "")
     assert seen.pop(0) == "tin_upright"
     assert run.method is method("3DD") and run.scene.name == "tin_upright"
-    assert run.episode.method == "3DD" and run.episode.config.action_space == "3DD"
+    assert run.episode.method == "3DD" and run.episode.space is method("3DD").space
     assert [s.index for s in seen] == [s.index for s in run.episode.steps]
     record = json.loads(run.path.read_text())
     assert run.path == tmp_path / "ep" / "episode.json"

@@ -15,9 +15,10 @@ PAPER_SCENES = ["tin_upright", "mug_inclined", "golfball_mug", "strawberry_cup",
 
 def _episode(scene, robot="panda", space="3Dx", vlm="oracle", seed=0, **config):
     with SimWorld(load_scene(scene), robot, seed=seed) as world:
-        cfg = AgentConfig(action_space=space, **config)
-        client = episode_client(vlm, world, world, method(space), seed=seed)
-        episode = run_episode(world, client, cfg, query=world.scene.query, truth=world)
+        cfg = AgentConfig(**config)
+        chosen = method(space)
+        client = episode_client(vlm, world, world, chosen, seed=seed)
+        episode = run_episode(world, client, cfg, space=chosen.space, query=world.scene.query, truth=world)
         client.transport.close()
         return episode
 
@@ -137,13 +138,13 @@ def test_agent_and_oracle_use_only_the_protocols_and_the_agent_never_the_truth(s
 
     with SimWorld(load_scene("tin_upright"), "panda", seed=0) as sim:
         world, truth = _Only(sim, World), _Only(sim, GroundTruth)
-        cfg = AgentConfig(action_space=space)
+        cfg = AgentConfig()
         s = action_space(space)
         client = GroundTruthTransport(
             "oracle", world, truth, space=s, grid=make_grid(s, world.markers.reference.T_base_marker)
         ).client()
         scoring = _Only(sim, GroundTruth)
-        episode = run_episode(world, client, cfg, query=sim.scene.query, truth=scoring)
+        episode = run_episode(world, client, cfg, space=s, query=sim.scene.query, truth=scoring)
         assert episode.success and episode.termination == "answered"
         assert {"observe", "move_camera", "check_camera", "markers", "T_base_cam"} <= world.used
         assert {"target_pixels", "answerable_pixels"} <= truth.used

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from apvlm.core.scene import load_scene
+from apvlm.episode.actions import action_space
 from apvlm.episode.loop import AgentConfig, run_episode
 from apvlm.vlm import Outcome, make_client
 from apvlm.world.sim.world import SimWorld
@@ -54,7 +55,9 @@ def test_invalid_unreachable_then_valid_replies(server, world):
         _policy("(2; 2; 3)"),  # reachable, above the tin
         _analyzer(True, "a small green cube", 0.9),
     ]
-    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query, truth=world)
+    episode = run_episode(
+        world, _client(server), AgentConfig(), space=action_space("3DD"), query=world.scene.query, truth=world
+    )
     assert episode.success and episode.termination == "answered" and episode.answer == "a small green cube"
     first, _second = episode.steps
     policy_calls = [c for c in first.calls if c.prompt_name == "policy"]
@@ -82,7 +85,8 @@ def test_garbage_and_server_errors_end_cleanly(server, world):
     episode = run_episode(
         world,
         _client(server, max_retries=1),
-        AgentConfig(action_space="3DD", max_iterations=3),
+        AgentConfig(max_iterations=3),
+        space=action_space("3DD"),
         query=world.scene.query,
         truth=world,
     )
@@ -104,7 +108,12 @@ def test_an_answer_below_the_threshold_is_no_success(server, world):
         _analyzer(True, "a small green cube", 0.6),
     ]
     episode = run_episode(
-        world, _client(server), AgentConfig(action_space="3DD", max_iterations=2), query=world.scene.query, truth=world
+        world,
+        _client(server),
+        AgentConfig(max_iterations=2),
+        space=action_space("3DD"),
+        query=world.scene.query,
+        truth=world,
     )
     assert episode.termination == "max_iterations"
     assert not episode.success and episode.answer == "" and episode.confidence == 0.0
@@ -127,7 +136,9 @@ def test_a_revisit_is_questioned_once_then_the_choice_stands(server, world):
         _policy("(2; 2; 3)"),
         _analyzer(True, "a small green cube", 0.9),
     ]
-    episode = run_episode(world, _client(server), AgentConfig(action_space="3DD"), query=world.scene.query, truth=world)
+    episode = run_episode(
+        world, _client(server), AgentConfig(), space=action_space("3DD"), query=world.scene.query, truth=world
+    )
     assert episode.success and len(server.posts) == 6
     assert episode.steps[1].attempts == ["(2; 2; 3): revisit of step 1, asked again", "(2; 2; 3): moved"]
     feedback = (

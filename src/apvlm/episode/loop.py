@@ -37,7 +37,6 @@ from apvlm.episode.actions import (
     ActionError,
     ActionSpace,
     action_from_reply,
-    action_space,
     candidate_actions,
     make_grid,
 )
@@ -82,8 +81,10 @@ def agent_mode(name: str) -> AgentMode:
 class AgentConfig:
     """How the agent runs; defaults reproduce the paper.
 
+    The action space is not part of it: a method (:mod:`apvlm.methods.registry`) hands the loop
+    its :class:`~apvlm.episode.actions.ActionSpace`, resolved once from its name.
+
     Attributes:
-        action_space: One of the eight spaces (see :mod:`apvlm.episode.actions`).
         mode: ``two-call`` or ``one-call``.
         max_iterations: Analyzer verdicts before the episode ends (paper: 10).
         confidence_threshold: Confidence at which an answer ends the episode (paper: "a high
@@ -93,7 +94,6 @@ class AgentConfig:
             reachable candidate of the space instead).
     """
 
-    action_space: str = "3Dx"
     mode: AgentMode = "two-call"
     max_iterations: int = 10
     confidence_threshold: float = 0.7
@@ -152,7 +152,8 @@ class Episode:
     Attributes:
         method: The registry name of the method that ran it (an action space, ``TGCSR``, ``NBV``;
             :mod:`apvlm.methods.registry`); records write it as ``action_space``.
-        config: The loop settings it ran with (``config.action_space`` is the AP-VLM loop's space).
+        config: The loop settings it ran with.
+        space: The AP-VLM action space the loop moved on (None for the baselines).
         answer: The final answer: the one that ended the episode with a confidence at or above the
             threshold (``termination == "answered"``); empty otherwise.
         confidence: Its confidence.
@@ -175,6 +176,7 @@ class Episode:
     trajectory: np.ndarray
     metrics: dict[str, Any]
     best_guess: str = ""
+    space: ActionSpace | None = None
     grid: Grid | None = None
 
 
@@ -192,6 +194,7 @@ def conclude(
     confidence: float = 0.0,
     best_guess: str = "",
     extra_metrics: dict[str, Any] | None = None,
+    space: ActionSpace | None = None,
     grid: Grid | None = None,
 ) -> Episode:
     """The finished :class:`Episode`, scored the same way for AP-VLM and the baselines.
@@ -217,6 +220,7 @@ def conclude(
             **(extra_metrics or {}),
         },
         best_guess=best_guess or final,
+        space=space,
         grid=grid,
     )
 
@@ -256,13 +260,14 @@ class _Agent:
         client: VLMClient,
         config: AgentConfig,
         *,
+        space: ActionSpace,
         query: str,
         on_step: Callable[[Step], None] | None,
     ) -> None:
         self.world = world
         self.client = client
         self.config = config
-        self.space = action_space(config.action_space)
+        self.space = space
         self.grid = make_grid(self.space, world.markers.reference.T_base_marker)
         self.knowledge = Knowledge()
         self._arrived_by: Action | None = None
@@ -502,6 +507,7 @@ def run_episode(
     client: VLMClient,
     config: AgentConfig = AgentConfig(),
     *,
+    space: ActionSpace,
     query: str,
     truth: GroundTruth,
     on_step: Callable[[Step], None] | None = None,
@@ -512,17 +518,18 @@ def run_episode(
         world: What the agent drives, camera at home.
         client: The VLM (or a ground-truth backend) answering the analyzer and policy prompts.
         config: How the agent runs.
+        space: The action space the policy moves on.
         query: The question to answer (the scene's query).
         truth: Scores the finished episode (accepted answers, goal view); the agent never reads it.
         on_step: Called with each step as it finishes.
     """
-    agent = _Agent(world, client, config, query=query, on_step=on_step)
+    agent = _Agent(world, client, config, space=space, query=query, on_step=on_step)
     ending = agent.run()
     return conclude(
         world,
         truth,
         query=query,
-        method=config.action_space,
+        method=space.name,
         config=config,
         steps=ending.steps,
         trajectory=ending.trajectory,
@@ -530,5 +537,6 @@ def run_episode(
         answer=ending.answer,
         confidence=ending.confidence,
         best_guess=ending.best_guess,
+        space=space,
         grid=agent.grid,
     )

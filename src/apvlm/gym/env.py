@@ -80,7 +80,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
                 f"({' '.join(REGISTRY.names_of('ap-vlm'))}), not the {method.kind} {method.name!r}"
             )
         self.space = method.space
-        self.config = AgentConfig(action_space=self.space.name, max_iterations=max_iterations)
+        self.config = AgentConfig(max_iterations=max_iterations)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise gymnasium.error.Error(f"render_mode must be 'rgb_array' or None, not {render_mode!r}")
         self.render_mode = render_mode
@@ -263,6 +263,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
             termination=last.outcome,
             answer=self._verdict.answer if answered else "",
             confidence=self._verdict.confidence if answered else 0.0,
+            space=self.space,
             grid=self.grid,
         )
 

@@ -333,7 +333,6 @@ def run_nbv(
         query=query,
         method="NBV",
         config=AgentConfig(
-            action_space=config.action_space,
             max_iterations=config.max_iterations,
             confidence_threshold=config.confidence_threshold,
         ),

@@ -222,9 +222,7 @@ def _run_ap_vlm(
 ) -> Episode:
     from apvlm.episode.loop import run_episode
 
-    return run_episode(
-        world, client, dataclasses.replace(config, action_space=space.name), query=query, truth=truth, on_step=on_step
-    )
+    return run_episode(world, client, config, space=space, query=query, truth=truth, on_step=on_step)
 
 
 def _space_ground_truth(

@@ -360,13 +360,12 @@ def _step_record(step: Step, out: Path) -> StepRecord:
 
 def _space_and_formats(episode: Episode) -> tuple[ActionSpaceRecord | None, dict[str, str]]:
     """The action space's facts and the reply formats its prompts were given, built as the loop built them."""
-    from apvlm.episode.actions import ACTION_SPACES
     from apvlm.episode.loop import reply_models
     from apvlm.vlm.replies import AnalyzerReply
     from apvlm.vlm.schema import reply_format_text
 
     formats = {"analyzer": reply_format_text(AnalyzerReply)}
-    space = ACTION_SPACES.get(episode.method)
+    space = episode.space
     if space is None:  # a baseline: its own prompts' formats are not recorded
         return None, formats
     if space.moves and episode.grid is not None:
