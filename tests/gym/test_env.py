@@ -86,6 +86,8 @@ def test_a_tour_that_looks_into_the_mug_ends_the_episode_with_reward_and_a_recor
     record = json.loads((tmp_path / "episode_000" / "episode.json").read_text())
     assert record["success"] and record["termination"] == "answered" and record["seed"] == 0
     assert [s["outcome"] for s in record["steps"]] == ["moved", "moved", "answered"]
+    # the policy was shown the grid at the views it acted on, not at the last one
+    assert [s["overlay"] is not None for s in record["steps"]] == [True, True, False]
     assert [s["action"]["description"] for s in record["steps"][:2]] == ["(1.5; 1.5; 2)", "(1; 2.5; 3)"]
 
 

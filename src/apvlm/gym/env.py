@@ -22,6 +22,7 @@ when ``record_dir`` is given; it is the same record ``apvlm run`` writes).
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -251,6 +252,8 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
     def _episode(self) -> Episode:
         last = self._steps[-1]  # the current step: its verdict is self._verdict
         answered = last.outcome == "answered"
+        # no policy acts on the last view, so, as in an AP-VLM record, no overlay was shown there
+        steps = [*self._steps[:-1], dataclasses.replace(last, overlay=None, overlay_source=None)]
         world = self._sim
         return conclude(
             world,
@@ -258,7 +261,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
             query=self._scene.query,
             method=self.space.name,
             config=self.config,
-            steps=self._steps,
+            steps=steps,
             trajectory=np.asarray(self._trajectory),
             termination=last.outcome,
             answer=self._verdict.answer if answered else "",

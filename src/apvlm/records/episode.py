@@ -111,7 +111,8 @@ class StepRecord(BaseModel):
         index: Iteration number, 0 at home.
         camera: ``T_base_cam`` (OpenCV axes) when the view was taken.
         view: File name of the view image in the episode folder.
-        overlay: File name of the Enhanced Observation, or None when none was drawn.
+        overlay: File name of the Enhanced Observation shown to the policy at this step, or None
+            when no policy was shown one (an overlay is drawn only for a policy to see it).
         overlay_source: Where the grid's pose came from (``markers``, ``fallback``, ``kinematics``).
         analysis: The analyzer's verdict, or None when its call failed.
         calls: The VLM calls of the iteration, in order, with their prompt variables.
@@ -134,11 +135,6 @@ class StepRecord(BaseModel):
     action: ActionRecord | None = None
     motion: MotionRecord | None = None
     outcome: str = ""
-
-    @property
-    def policy_asked(self) -> bool:
-        """Whether a policy (or one-call) prompt was sent at this step, i.e. the overlay was shown."""
-        return any(c.prompt_name in ("policy", "one_call") for c in self.calls)
 
 
 class RunConfigRecord(BaseModel):

@@ -205,7 +205,7 @@ def _decision(step: StepRecord) -> str:
             f"<div><b>Policy:</b> go to <b>{esc(action.description)}</b>, {esc(rot_text)} → camera "
             f"target {esc(_xyz(action.position))} m</div>"
         )
-    elif step.policy_asked:
+    elif step.overlay is not None:
         parts.append('<div><b>Policy:</b> <span class="badge bad">no executable action</span></div>')
     if step.attempts:
         items = "".join(
@@ -240,11 +240,7 @@ def _step(ep: EpisodeFolder, k: int, step: StepRecord, *, embed: bool, page_dir:
             f"reached by step {k - 1}'s action {previous.description}" if previous else "same place as before (no move)"
         )
     )
-    overlay_caption = (
-        "Enhanced Observation shown to the policy"
-        if step.policy_asked
-        else "Enhanced Observation drawn but not shown: the analyzer answered first"
-    )
+    overlay_caption = "Enhanced Observation shown to the policy"
     if step.overlay_source:
         overlay_caption += f" (grid placed from: {step.overlay_source})"
     figures = [

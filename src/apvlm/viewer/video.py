@@ -281,7 +281,7 @@ def render_episode_video(
                 video.hold(
                     caption(view, f"{label} | {text}") if captions else view, end_s if k == len(steps) - 1 else view_s
                 )
-                overlay = _read_rgb(folder / step.overlay) if step.overlay and step.policy_asked else None
+                overlay = _read_rgb(folder / step.overlay) if step.overlay else None
                 if overlay is not None and overlay.shape[:2] == size:
                     chosen = step.action.description if step.action is not None else "no action"
                     video.hold(
