@@ -69,13 +69,14 @@ def test_look_ahead_estimate_and_object_poses(world_factory):
     assert np.allclose(ball.centre_base, placed.T_base_obj[:3, 3] + placed.shape.half_height * placed.T_base_obj[:3, 2])
 
 
-def test_the_agent_and_the_methods_never_name_the_simulator():
-    """Above world/, only the place that builds a world may know SimWorld (methods/baselines.py and
-    app/ are still being switched to it)."""
-    files = sorted((SRC / "episode").glob("*.py")) + [
-        SRC / "methods" / f"{n}.py" for n in ("ground_truth", "tgcsr", "nbv", "voxels")
-    ]
+def test_nothing_above_world_names_the_simulator_but_the_place_that_builds_it():
+    """Outside world/, only app/worlds.py may know SimWorld, and no code reaches into a simulated
+    world's internals (its MuJoCo model and data, its renderer or planner)."""
+    files = [p for p in sorted(SRC.rglob("*.py")) if "world" not in p.relative_to(SRC).parts[:1]]
+    assert SRC / "app" / "worlds.py" in files and SRC / "viewer" / "video.py" in files
     for path in files:
         text = path.read_text()
-        assert not re.search(r"SimWorld|apvlm\.world\.sim", text), path.name
-        assert not re.search(r"\b(world|truth)\.(placement|built|model|data|renderer|planner)\b", text), path.name
+        if path != SRC / "app" / "worlds.py":
+            assert not re.search(r"SimWorld|apvlm\.world\.sim", text), path.relative_to(SRC)
+        if path != SRC / "app" / "bench.py":  # the simulator's own stage timings
+            assert not re.search(r"\b(world|truth)\.(built|model|data|renderer|planner)\b", text), path.relative_to(SRC)

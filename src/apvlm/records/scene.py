@@ -140,18 +140,15 @@ def scene_record(world: Any) -> SceneRecord:
         world: The world the episode ran in (its ``markers``; a simulated world's ``placement``).
     """
     from apvlm.perception.marker_layout import card_size
-    from apvlm.world.sim.builder import TABLE
 
     layout = world.markers
     markers = tuple(MarkerRecord(id=m.id, pose=Pose.from_matrix(m.T_base_marker)) for m in layout.markers)
-    # Only a simulated world knows where the objects are (its ground truth); a real one records markers only.
+    # Only a simulated world knows where the objects and the table are (its ground truth); a real
+    # one records its markers only.
     placement = getattr(world, "placement", None)
     objects = _objects(placement) if placement is not None else ()
-    table = (
-        BoxRecord(centre=vec3(TABLE.centre), half_size=vec3(TABLE.half_size), rgba=vec4(TABLE.rgba))
-        if placement is not None
-        else None
-    )
+    box = getattr(world, "table", None)
+    table = BoxRecord(centre=vec3(box.centre), half_size=vec3(box.half_size), rgba=vec4(box.rgba)) if box else None
     return SceneRecord(
         markers=markers,
         marker_size=float(layout.size),

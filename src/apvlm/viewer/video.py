@@ -245,8 +245,6 @@ def render_episode_video(
         RecordVersionError: The record was written in another schema version.
         VideoError: The folder has no readable episode record, or imageio is missing.
     """
-    import mujoco
-
     from apvlm.app.worlds import make_world
     from apvlm.core.geometry import make_transform
     from apvlm.core.scene import load_scene
@@ -271,7 +269,6 @@ def render_episode_video(
     rendered = 0
     with make_world(load_scene(record.scene), record.robot, seed=record.seed) as world:
         size = (world.intrinsics.height, world.intrinsics.width)
-        q = world.q
         try:
             for k, step in enumerate(steps):
                 view = _read_rgb(folder / step.view)
@@ -295,9 +292,7 @@ def render_episode_video(
                     positions = paths[k](fractions)
                     for s, p in zip(fractions, positions):
                         T = make_transform(_slerp(poses[k][:3, :3], poses[k + 1][:3, :3], float(s)), p)
-                        q = world.planner.solve(T, q_start=q, rng=np.random.default_rng(0)).q
-                        world.data.qpos[:] = q  # pose the arm, so its own parts show where they would
-                        mujoco.mj_forward(world.model, world.data)
+                        world.pose_arm_for_drawing(T)
                         frame = world.render_view(T).rgb
                         video.add(
                             caption(frame, f"step {k} -> {k + 1}: moving to {action.description}")

@@ -23,7 +23,7 @@ from apvlm.perception.camera import Intrinsics
 from apvlm.perception.marker_layout import MarkerLayout, default_layout
 from apvlm.world.ground_truth import ObjectPose
 from apvlm.world.protocol import HOME_POSITION, Motion, Observation, PlanCheck, WorkspaceBounds, home_pose
-from apvlm.world.sim.builder import BuiltModel, build_model
+from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop, build_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan
 from apvlm.world.sim.placement import Placement, place_scene
@@ -148,6 +148,20 @@ class SimWorld:
             intrinsics=self.intrinsics,
             q=self.q,
         )
+
+    def pose_arm_for_drawing(self, T_base_cam: np.ndarray) -> None:
+        """Put the arm where IK (from its current configuration) puts the camera at ``T_base_cam``.
+
+        No planning and no collision checks: for re-drawing a recorded path (episode videos), so
+        the arm's own parts show where they were; never a way to execute a motion.
+        """
+        ik = self.planner.solve(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=np.random.default_rng(0))
+        self._set_q(ik.q)
+
+    @property
+    def table(self) -> TableTop:
+        """The table's box (base frame), for records that draw the scene."""
+        return TABLE
 
     def visible_pixels(self, T_base_cam: np.ndarray | None = None) -> dict[str, int]:
         """Pixels showing each object, from the wrist camera or from ``T_base_cam``."""
