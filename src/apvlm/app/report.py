@@ -24,7 +24,7 @@ from typing import Any
 
 from apvlm.core.errors import ConfigError
 from apvlm.core.files import write_atomic
-from apvlm.records.results import ResultsFile, ResultsLine
+from apvlm.records.results import RESULTS_FILE, ResultsFile, ResultsLine
 from apvlm.records.summary import summarise
 
 __all__ = ["PAPER", "report_rows", "write_report"]
@@ -249,12 +249,12 @@ def write_report(folder: str | Path) -> dict[str, Path | list[Path]]:
         RecordError: A line of ``results.jsonl`` is not a results line of this apvlm's schema.
     """
     folder = Path(folder)
-    lines = ResultsFile(folder / "results.jsonl").load()
+    lines = ResultsFile(folder / RESULTS_FILE).load()
     if not lines:
         raise ConfigError(f"{folder / 'results.jsonl'} holds no episodes; run `apvlm eval --out {folder}` first")
     rows = report_rows(lines)
     md = folder / "summary.md"
-    write_atomic(md, _markdown(rows, source=str(folder / "results.jsonl")))
+    write_atomic(md, _markdown(rows, source=str(folder / RESULTS_FILE)))
     csv_path = folder / "summary.csv"
     table = io.StringIO()
     writer = csv.DictWriter(table, fieldnames=list(rows[0]))

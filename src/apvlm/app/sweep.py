@@ -29,7 +29,7 @@ from tqdm import tqdm
 from apvlm.app.jobs import Job
 from apvlm.core.errors import ConfigError
 from apvlm.core.files import append_line
-from apvlm.records.results import ResultsFile, ResultsLine
+from apvlm.records.results import RESULTS_FILE, ResultsFile, ResultsLine
 
 __all__ = ["SweepOutcome", "run_job", "run_sweep"]
 
@@ -277,7 +277,7 @@ def _run_locked(
     progress: bool,
     log: Callable[[str], None],
 ) -> SweepOutcome:
-    results = ResultsFile(out / "results.jsonl")
+    results = ResultsFile(out / RESULTS_FILE)
     dropped = results.repair()
     if dropped:
         log(f"dropped {dropped} torn line(s) from {results.path}; those episodes run again")

@@ -142,9 +142,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     _check_sweep(jobs, options)
     if args.dry_run:
         from apvlm.app.estimate import estimate_cost
-        from apvlm.records.results import ResultsFile
+        from apvlm.records.results import RESULTS_FILE, ResultsFile
 
-        done_keys = ResultsFile(Path(args.out) / "results.jsonl").done_keys()
+        done_keys = ResultsFile(Path(args.out) / RESULTS_FILE).done_keys()
         todo = [j for j in jobs if j.key not in done_keys]
         print(f"apvlm eval --dry-run: {len(jobs)} episodes, {len(jobs) - len(todo)} already done in {args.out}")
         for e in estimate_cost(todo):
@@ -208,10 +208,11 @@ def _check_sweep(jobs: list, options: dict[str, Any]) -> None:
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from apvlm.app.report import write_report
+    from apvlm.records.episode import EPISODE_FILE
     from apvlm.viewer import write_sweep_page
 
     folder = Path(args.folder)
-    if (folder / "episode.json").exists():  # one episode's folder
+    if (folder / EPISODE_FILE).exists():  # one episode's folder
         _look(folder)
         return 0
     written = write_report(folder)

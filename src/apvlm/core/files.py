@@ -8,6 +8,7 @@ which readers skip). A file is replaced through a temporary file and an atomic r
 from __future__ import annotations
 
 import os
+import tempfile
 from pathlib import Path
 
 __all__ = ["append_line", "write_atomic"]
@@ -27,8 +28,17 @@ def append_line(path: str | Path, line: str) -> None:
 
 
 def write_atomic(path: str | Path, text: str) -> None:
-    """Replace ``path`` with ``text`` so that readers see the old or the new file, never a part."""
+    """Replace ``path`` with ``text`` so that readers see the old or the new file, never a part.
+
+    The text goes to a temporary file of its own in the same folder (two writers never share one)
+    and is renamed over ``path``; on any error the temporary file is removed and ``path`` is as it was.
+    """
     path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

@@ -177,11 +177,11 @@ class Scene(_Strict):
         return False
 
     def object(self, name: str) -> SceneObject:
-        """The object called ``name``."""
+        """The object called ``name``; :class:`SceneError` naming the scene's objects otherwise."""
         for obj in self.objects:
             if obj.name == name:
                 return obj
-        raise KeyError(name)
+        raise SceneError(f"scene {self.name!r} has no object {name!r} (objects: {[o.name for o in self.objects]})")
 
 
 _NEGATIONS = {"no", "not", "nor", "without", "never"}

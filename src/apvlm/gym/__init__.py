@@ -6,8 +6,7 @@ robot=..., action_space=...)`` then builds it (see :mod:`apvlm.gym.env`).
 
 import gymnasium
 
-from apvlm.gym.env import ENV_NAME as ENV_ID
-from apvlm.gym.env import ActivePerceptionEnv
+from apvlm.gym.env import ENV_ID, ActivePerceptionEnv
 
 __all__ = ["ENV_ID", "ActivePerceptionEnv"]
 

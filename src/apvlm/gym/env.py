@@ -45,7 +45,7 @@ from apvlm.world.ground_truth import WorldWithTruth
 
 __all__ = ["ActivePerceptionEnv"]
 
-ENV_NAME = "apvlm/ActivePerception-v0"
+ENV_ID = "apvlm/ActivePerception-v0"
 _POSE_BOUND_M = 5.0
 
 
@@ -77,7 +77,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
         method = REGISTRY.method(action_space)
         if method.kind != "ap-vlm" or method.space is None:
             raise ConfigError(
-                f"{ENV_NAME} takes one of the AP-VLM action spaces "
+                f"{ENV_ID} takes one of the AP-VLM action spaces "
                 f"({' '.join(REGISTRY.names_of('ap-vlm'))}), not the {method.kind} {method.name!r}"
             )
         self.space = method.space

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import as_xyz
 from apvlm.episode.actions import Action, ActionSpace, candidate_actions
 from apvlm.episode.knowledge import Knowledge, Visit
@@ -147,7 +148,7 @@ class GroundTruthBackend(ABC):
 
     def __init__(self, kind: str, truth: GroundTruth) -> None:
         if kind not in ("oracle", "random"):
-            raise ValueError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
+            raise ConfigError(f"ground-truth backends are 'oracle' and 'random', not {kind!r}")
         self.backend = kind
         self.model = "ground-truth" if kind == "oracle" else "uniform"
         self.truth = truth

@@ -75,11 +75,11 @@ class MarkerLayout:
     reference_id: int = 0
 
     def by_id(self, marker_id: int) -> Marker:
-        """The marker with this id; KeyError when the layout has none."""
+        """The marker with this id; :class:`MarkerLayoutError` when the layout has none."""
         for marker in self.markers:
             if marker.id == marker_id:
                 return marker
-        raise KeyError(f"marker id {marker_id} is not in the layout (ids: {[m.id for m in self.markers]})")
+        raise MarkerLayoutError(f"marker id {marker_id} is not in the layout (ids: {[m.id for m in self.markers]})")
 
     @property
     def reference(self) -> Marker:

@@ -33,6 +33,7 @@ from apvlm.records.pose import Pose, vec3
 from apvlm.records.scene import SceneRecord, scene_record
 from apvlm.records.version import SCHEMA_VERSION, validate_record
 from apvlm.vlm import CallLog, CallRecord
+from apvlm.vlm.call_log import CALL_LOG_NAME
 
 __all__ = [
     "EPISODE_FILE",
@@ -439,9 +440,9 @@ def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any], world: A
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     # A rerun into the same folder replaces the earlier run's log and images, never mixes with them.
-    for stale in [out / "calls.jsonl", *out.glob("step_*_view.png"), *out.glob("step_*_overlay.png")]:
+    for stale in [out / CALL_LOG_NAME, *out.glob("step_*_view.png"), *out.glob("step_*_overlay.png")]:
         stale.unlink(missing_ok=True)
-    log = CallLog(out / "calls.jsonl")
+    log = CallLog(out / CALL_LOG_NAME)
     for step in episode.steps:
         for call in step.calls:
             log.append(call)

@@ -22,7 +22,10 @@ from apvlm.core.files import append_line, write_atomic
 from apvlm.records.episode import EpisodeRecord, EpisodeSummary
 from apvlm.records.version import validate_record
 
-__all__ = ["ResultsLine", "ResultsRead", "ResultsFile"]
+__all__ = ["ResultsLine", "ResultsRead", "ResultsFile", "RESULTS_FILE"]
+
+RESULTS_FILE = "results.jsonl"
+"""The results file of a sweep folder: one line per finished episode."""
 
 
 class ResultsLine(EpisodeSummary):

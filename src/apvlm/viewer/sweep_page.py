@@ -19,7 +19,7 @@ from pathlib import Path
 
 from apvlm.core.files import write_atomic
 from apvlm.records.episode import EPISODE_FILE
-from apvlm.records.results import ResultsFile, ResultsLine
+from apvlm.records.results import RESULTS_FILE, ResultsFile, ResultsLine
 from apvlm.records.summary import GroupSummary, summarise
 from apvlm.viewer.episode_page import EPISODE_PAGE, write_episode_page
 from apvlm.viewer.errors import ViewerError
@@ -28,7 +28,6 @@ from apvlm.viewer.page import esc, page_html
 __all__ = ["SWEEP_PAGE", "load_results", "sweep_page_html", "write_sweep_page"]
 
 SWEEP_PAGE = "sweep.html"
-_RESULTS = "results.jsonl"
 
 _FILTER_JS = """
 function apvlmFilter() {
@@ -72,7 +71,7 @@ def load_results(sweep_dir: str | Path) -> tuple[list[ResultsLine], int]:
         RecordVersionError: A line was written in another schema version.
         RecordError: A line is not a results line.
     """
-    path = Path(sweep_dir) / _RESULTS
+    path = Path(sweep_dir) / RESULTS_FILE
     if not path.is_file():
         raise ViewerError(f"{path} does not exist; pass a folder written by `apvlm eval --out`")
     read = ResultsFile(path).read()

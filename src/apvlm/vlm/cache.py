@@ -9,13 +9,12 @@ records hold no secret, so the folder is safe to share.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Literal
 
 from pydantic import ValidationError
 
+from apvlm.core.files import write_atomic
 from apvlm.vlm.call_record import CallRecord, Outcome
 from apvlm.vlm.errors import VlmConfigError
 
@@ -61,12 +60,5 @@ class Cache:
         target = self._file(record.request_hash)
         target.parent.mkdir(parents=True, exist_ok=True)
         stored = record.model_copy(update={"cache_hit": False})
-        fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=".tmp-", suffix=".json")
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as f:
-                f.write(stored.model_dump_json(indent=1))
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        write_atomic(target, stored.model_dump_json(indent=1))
         return True

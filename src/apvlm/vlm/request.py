@@ -21,10 +21,7 @@ from apvlm.vlm.errors import PromptError, RequestError
 from apvlm.vlm.prompt import RESERVED_VARIABLES, Prompt, load_prompt
 from apvlm.vlm.replies import AnalyzerReply
 
-__all__ = ["ImageInput", "Request", "PARAM_NAMES", "check_params"]
-
-PARAM_NAMES = ("temperature", "max_tokens", "seed", "top_p")
-"""Sampling parameters the backends translate; other keys are passed through as they are."""
+__all__ = ["ImageInput", "Request", "check_params"]
 
 
 @dataclass(frozen=True, eq=False)

@@ -11,13 +11,12 @@ is validated, and the prompt shows the same schema.
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 from typing import Any
 
 from pydantic import BaseModel
 
-__all__ = ["provider_schema", "schema_sha256", "reply_format_text"]
+__all__ = ["provider_schema", "reply_format_text"]
 
 _DROP = {"title", "default", "maxLength", "minLength", "examples"}
 
@@ -57,12 +56,6 @@ def _tighten(node: Any, defs: dict[str, Any]) -> Any:
         out["required"] = list(props)
         out["additionalProperties"] = False
     return out
-
-
-def schema_sha256(model: type[BaseModel]) -> str:
-    """Return the sha256 (hex) of a model's provider schema, canonically serialised."""
-    text = json.dumps(provider_schema(model), sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def reply_format_text(model: type[BaseModel]) -> str:

@@ -267,8 +267,10 @@ def _same_observation(a: Observation, b: Observation) -> str | None:
 
 def _check_determinism(factory: Callable[[int], World], seed: int, T_target: np.ndarray) -> None:
     check = "seed determinism"
-    worlds = [_call(check, f"factory({seed})", factory, seed) for _ in range(2)]
+    worlds: list[World] = []
     try:
+        for _ in range(2):  # built one by one, so a failing second build still closes the first
+            worlds.append(_call(check, f"factory({seed})", factory, seed))
         for when, act in (("at home", None), ("after the same motion", T_target)):
             if act is not None:
                 for w in worlds:
