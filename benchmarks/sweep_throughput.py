@@ -18,7 +18,7 @@ from apvlm.app.sweep import run_sweep
 def timed(jobs, workers: int) -> dict:
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
-        outcome = run_sweep(jobs, folder, workers=workers, progress=False)
+        outcome = run_sweep(jobs, folder, workers=workers)
         wall = time.perf_counter() - start
     return {
         "episodes": outcome.finished,

@@ -35,7 +35,7 @@ def reference(tmp_path_factory):
     folder = tmp_path_factory.mktemp("reference")
     (folder / "sweep.toml").write_text(SWEEP)
     spec = load_sweep_file(folder / "sweep.toml")
-    outcome = run_sweep(spec.jobs(), folder / "out", progress=False)
+    outcome = run_sweep(spec.jobs(), folder / "out")
     assert outcome.finished == 8 and outcome.failed == 0
     return folder / "out", spec
 
@@ -109,7 +109,7 @@ def test_killed_sweep_resumes_to_the_same_records(reference, tmp_path):
 def test_local_and_ray_give_the_same_records(reference, tmp_path):
     pytest.importorskip("ray")
     ref_folder, spec = reference
-    outcome = run_sweep(spec.jobs(), tmp_path / "ray", executor="ray", workers=2, progress=False)
+    outcome = run_sweep(spec.jobs(), tmp_path / "ray", executor="ray", workers=2)
     assert outcome.finished == 8 and outcome.failed == 0
     assert _by_key(tmp_path / "ray") == _by_key(ref_folder)
 
@@ -118,7 +118,7 @@ def test_local_and_ray_give_the_same_records(reference, tmp_path):
 def test_rerun_of_a_finished_sweep_runs_nothing(reference):
     ref_folder, spec = reference
     before = (ref_folder / "results.jsonl").read_text()
-    outcome = run_sweep(spec.jobs(), ref_folder, progress=False)
+    outcome = run_sweep(spec.jobs(), ref_folder)
     assert outcome.finished == 0 and outcome.skipped_done == 8
     assert (ref_folder / "results.jsonl").read_text() == before
 
@@ -130,8 +130,12 @@ def test_torn_last_line_is_dropped_and_its_episode_rerun(reference, tmp_path):
     out.mkdir()
     lines = (ref_folder / "results.jsonl").read_text().splitlines()
     (out / "results.jsonl").write_text("\n".join(lines[:5]) + "\n" + lines[5][: len(lines[5]) // 2])
-    outcome = run_sweep(spec.jobs(), out, progress=False)
+    reports = []
+    outcome = run_sweep(spec.jobs(), out, on_progress=reports.append)
     assert outcome.skipped_done == 5 and outcome.finished == 3
+    # progress comes as values: from what was done before, one report per recorded episode
+    assert [(p.recorded, p.total) for p in reports] == [(5, 8), (6, 8), (7, 8), (8, 8)]
+    assert reports[-1].successes == sum(json.loads(line)["success"] for line in lines)
     assert _by_key(out) == _by_key(ref_folder)
 
 
@@ -157,7 +161,7 @@ def test_report_lays_out_table1_with_the_papers_numbers(reference):
 @pytest.mark.slow
 def test_a_failing_episode_is_logged_and_the_others_finish(tmp_path):
     jobs = [Job("tin_upright", "panda", "NAP", "oracle", 0), Job("no_such_scene", "panda", "NAP", "oracle", 0)]
-    outcome = run_sweep(jobs, tmp_path, progress=False)
+    outcome = run_sweep(jobs, tmp_path)
     assert outcome.finished == 1 and outcome.failed == 1
     errors = [json.loads(line) for line in (tmp_path / "errors.jsonl").read_text().splitlines()]
     assert errors[0]["key"] == jobs[1].key and "no_such_scene" in errors[0]["error"]

@@ -1,4 +1,4 @@
-"""Sweeps: run jobs on a local process pool or a Ray cluster, resumably, with a progress bar.
+"""Sweeps: run jobs on a local process pool or a Ray cluster, resumably, reporting progress.
 
 Every job is one episode written to ``<out>/episodes/<key>/`` and, once finished, one line of
 ``<out>/results.jsonl`` (the episode record without its per-step detail, plus ``key`` and
@@ -23,8 +23,6 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
-
-from tqdm import tqdm
 
 from apvlm.app.jobs import Job
 from apvlm.core.errors import ConfigError
@@ -82,27 +80,26 @@ class SweepOutcome:
     results: Path
 
 
-class _Progress:
-    def __init__(self, total: int, done: list[ResultsLine], *, enabled: bool) -> None:
-        self.bar = tqdm(total=total, initial=len(done), unit="ep", disable=not enabled, dynamic_ncols=True)
-        self.successes = sum(1 for r in done if r.success)
-        self.count = len(done)
-        self.cost = 0.0
-        self._show()
+@dataclass(frozen=True)
+class SweepProgress:
+    """Where a sweep stands, reported after each recorded episode (the CLI draws it as a bar).
 
-    def add(self, line: ResultsLine) -> None:
-        self.count += 1
-        self.successes += bool(line.success)
-        self.cost += line.metrics.cost_usd
-        self.bar.update(1)
-        self._show()
+    Attributes:
+        recorded: Episodes in the results file, done before included.
+        total: Episodes of the whole sweep.
+        successes: Successful episodes among the recorded ones.
+        cost_usd: What the episodes run now have cost [USD].
+    """
 
-    def _show(self) -> None:
-        rate = self.successes / self.count if self.count else 0.0
-        self.bar.set_postfix_str(f"SR {rate:.2f}, cost ${self.cost:.2f}")
+    recorded: int
+    total: int
+    successes: int
+    cost_usd: float
 
-    def close(self) -> None:
-        self.bar.close()
+    @property
+    def success_rate(self) -> float:
+        """The running success rate of the recorded episodes (0 before any)."""
+        return self.successes / self.recorded if self.recorded else 0.0
 
 
 def _local(
@@ -218,7 +215,7 @@ def run_sweep(
     address: str | None = None,
     client_options: dict[str, Any] | None = None,
     budget_usd: float | None = None,
-    progress: bool = True,
+    on_progress: Callable[[SweepProgress], None] = lambda progress: None,
     log: Callable[[str], None] = lambda line: None,
 ) -> SweepOutcome:
     """Run the jobs not yet recorded in ``out``; see the module docs.
@@ -233,7 +230,8 @@ def run_sweep(
             every node sees (a shared file system).
         client_options: Extra arguments for every episode's VLM client (``make_client``).
         budget_usd: Stop submitting new episodes once the sweep's new episodes cost this much.
-        progress: Show the progress bar (done/total, running success rate, ETA, cost).
+        on_progress: Called with the sweep's progress before the first episode and after each
+            recorded one (the CLI draws its progress bar from it).
         log: Where one-line messages go (the CLI prints them).
     """
     if executor not in ("local", "ray"):
@@ -258,7 +256,7 @@ def run_sweep(
             address=address,
             client_options=client_options,
             budget_usd=budget_usd,
-            progress=progress,
+            on_progress=on_progress,
             log=log,
         )
     finally:
@@ -274,7 +272,7 @@ def _run_locked(
     address: str | None,
     client_options: dict[str, Any] | None,
     budget_usd: float | None,
-    progress: bool,
+    on_progress: Callable[[SweepProgress], None],
     log: Callable[[str], None],
 ) -> SweepOutcome:
     results = ResultsFile(out / RESULTS_FILE)
@@ -289,8 +287,9 @@ def _run_locked(
     todo = [j for j in jobs if j.key not in done]
     if done:
         log(f"{len(done)} of {len(jobs)} episodes already in {results.path}; running the other {len(todo)}")
-    bar = _Progress(len(jobs), done_records, enabled=progress)
+    successes = sum(1 for r in done_records if r.success)
     spent = 0.0
+    on_progress(SweepProgress(len(done), len(jobs), successes, spent))
     stopped = False
 
     def should_stop() -> bool:
@@ -303,23 +302,21 @@ def _run_locked(
         else _ray(todo, str(out), client_options, workers, address, should_stop)
     )
     errors = out / "errors.jsonl"
-    try:
-        for item in stream:
-            if item["ok"]:
-                line = item["record"]
-                results.append(line)
-                spent += line.metrics.cost_usd
-                finished += 1
-                bar.add(line)
-            else:
-                failed += 1
-                append_line(
-                    errors,
-                    json.dumps({**item, "at": datetime.now(UTC).isoformat()}, separators=(",", ":"), sort_keys=True),
-                )
-                log(f"episode {item['key']} failed: {item['error']}")
-    finally:
-        bar.close()
+    for item in stream:
+        if item["ok"]:
+            line = item["record"]
+            results.append(line)
+            spent += line.metrics.cost_usd
+            finished += 1
+            successes += bool(line.success)
+            on_progress(SweepProgress(len(done) + finished, len(jobs), successes, spent))
+        else:
+            failed += 1
+            append_line(
+                errors,
+                json.dumps({**item, "at": datetime.now(UTC).isoformat()}, separators=(",", ":"), sort_keys=True),
+            )
+            log(f"episode {item['key']} failed: {item['error']}")
     if should_stop() and finished + failed < len(todo):
         stopped = True
         log(

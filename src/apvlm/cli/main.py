@@ -123,6 +123,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     from apvlm.app.jobs import load_sweep_file, protocol_jobs
     from apvlm.app.report import write_report
     from apvlm.app.sweep import run_sweep
+    from apvlm.cli.sweep_bar import SweepBar
 
     if bool(args.protocol) == bool(args.sweep):
         raise ConfigError("give exactly one of --protocol and --sweep")
@@ -156,17 +157,18 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             print(f"  {e.vlm}: {e.episodes} episode(s) to run, estimated {cost}")
         return 0
     print(f"apvlm eval: {len(jobs)} episodes into {args.out} ({args.executor}, {args.workers} worker(s))")
-    outcome = run_sweep(
-        jobs,
-        args.out,
-        workers=args.workers,
-        executor=args.executor,
-        address=args.address,
-        client_options=options,
-        budget_usd=args.budget_usd,
-        progress=not args.no_progress,
-        log=lambda line: print(f"apvlm eval: {line}", file=sys.stderr),
-    )
+    with SweepBar(enabled=not args.no_progress) as bar:
+        outcome = run_sweep(
+            jobs,
+            args.out,
+            workers=args.workers,
+            executor=args.executor,
+            address=args.address,
+            client_options=options,
+            budget_usd=args.budget_usd,
+            on_progress=bar.show,
+            log=lambda line: print(f"apvlm eval: {line}", file=sys.stderr),
+        )
     done = outcome.skipped_done + outcome.finished
     print(
         f"apvlm eval: {outcome.finished} episode(s) run now, {outcome.skipped_done} done before, "
