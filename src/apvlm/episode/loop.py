@@ -48,7 +48,7 @@ from apvlm.perception.observer import EnhancedObserver
 from apvlm.vlm import CallRecord, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
 from apvlm.world.ground_truth import GroundTruth
-from apvlm.world.protocol import Observation, World
+from apvlm.world.protocol import Motion, Observation, World
 
 __all__ = [
     "AgentMode",
@@ -126,8 +126,7 @@ class Step:
         analysis: The analyzer's parsed verdict, or None.
         attempts: One line per proposed action: what was proposed and what became of it.
         action: The executed action, or None.
-        motion: ``{"ok", "reason", "length", "duration"}`` of the executed motion, or None.
-        camera_path: (N, 3) executed camera path of the motion [m] (empty when none).
+        motion: The executed motion (its camera path, length and duration), or None.
         outcome: What the iteration ended with (``answered``, ``moved``, ``no_action: ...``, ...).
     """
 
@@ -140,9 +139,17 @@ class Step:
     analysis: AnalyzerReply | None = None
     attempts: list[str] = field(default_factory=list)
     action: Action | None = None
-    motion: dict[str, Any] | None = None
-    camera_path: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    motion: Motion | None = None
     outcome: str = ""
+
+    def try_motion(self, action: Action, motion: Motion, *, description: str | None = None) -> bool:
+        """Note what became of moving by ``action`` (the attempt's line reads ``description``,
+        the action's own by default); an executed motion becomes the step's action and motion."""
+        what = description if description is not None else action.describe()
+        self.attempts.append(f"{what}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
+        if motion.ok:
+            self.action, self.motion, self.outcome = action, motion, "moved"
+        return motion.ok
 
 
 @dataclass
@@ -341,13 +348,8 @@ class _Agent:
 
     def _move(self, step: Step, action: Action) -> bool:
         motion = self.world.move_camera(action.camera_pose())
-        step.attempts.append(f"{action.describe()}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
-        if motion.ok:
+        if step.try_motion(action, motion):
             self._arrived_by = action
-            step.action = action
-            step.motion = {"ok": True, "reason": None, "length": motion.length, "duration": motion.duration}
-            step.camera_path = motion.camera_path
-            step.outcome = "moved"
             return True
         self.last_refusal = motion.reason
         return False
@@ -443,8 +445,8 @@ class _Agent:
             if step.overlay is None:  # drawn only now that the policy will see it
                 self._enhance(step)
             self._act(step, home, first_reply=getattr(reply, "action", None) if one_call else None)
-            if len(step.camera_path):
-                trajectory.extend(step.camera_path[1:])
+            if step.motion is not None:
+                trajectory.extend(step.motion.camera_path[1:])
             if self.on_step is not None:
                 self.on_step(step)
             obs = self.world.observe()

@@ -85,5 +85,5 @@ def episode_metrics(
         "cost_usd": usage.cost_usd,
         "unpriced_calls": usage.unpriced_calls,
         "cache_hits": usage.cache_hits,
-        "duration_s": float(sum(s.motion["duration"] for s in steps if s.motion)),
+        "duration_s": float(sum(s.motion.duration for s in steps if s.motion is not None)),
     }

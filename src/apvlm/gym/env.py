@@ -141,11 +141,7 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
             if wanted is not None:
                 description = wanted.describe()
                 motion = self._sim.move_camera(wanted.camera_pose())
-                step.attempts.append(f"{description}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
-                if motion.ok:
-                    step.action, step.outcome = wanted, "moved"
-                    step.motion = {"ok": True, "reason": None, "length": motion.length, "duration": motion.duration}
-                    step.camera_path = motion.camera_path
+                if step.try_motion(wanted, motion):
                     self._trajectory.extend(motion.camera_path[1:])
                 else:
                     refusal = motion.reason

@@ -310,12 +310,7 @@ def run_nbv(
         moved = False
         for scored in ranked[: config.max_move_attempts]:
             motion = world.move_camera(scored.action.camera_pose())
-            step.attempts.append(f"{scored.describe()}: " + ("moved" if motion.ok else f"refused ({motion.reason})"))
-            if motion.ok:
-                step.action = scored.action
-                step.motion = {"ok": True, "reason": None, "length": motion.length, "duration": motion.duration}
-                step.camera_path = motion.camera_path
-                step.outcome = "moved"
+            if step.try_motion(scored.action, motion, description=scored.describe()):
                 trajectory.extend(motion.camera_path[1:])
                 moved = True
                 break

@@ -350,7 +350,11 @@ def _step_record(step: Step, out: Path) -> StepRecord:
             rot_x_deg=action.rot_x_deg,
             rot_y_deg=action.rot_y_deg,
         ),
-        motion=None if step.motion is None else MotionRecord(**step.motion),
+        motion=None
+        if step.motion is None
+        else MotionRecord(
+            ok=step.motion.ok, reason=step.motion.reason, length=step.motion.length, duration=step.motion.duration
+        ),
         outcome=step.outcome,
     )
 
