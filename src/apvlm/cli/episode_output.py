@@ -48,19 +48,19 @@ def step_printer(out: TextIO) -> Callable[[Step], None]:
 
 
 def summary(run: EpisodeRun, *, spec: str) -> str:
-    """The one-paragraph summary printed at the end of a run; ``spec`` is the VLM spec it ran with."""
-    episode = run.episode
-    m = episode.metrics
-    verdict = "correct" if episode.success else "wrong" if episode.answer else "no answer"
-    cost = f"${m['cost_usd']:.4f}" + (
-        f" (+{m['unpriced_calls']} call(s) of a model not in the price table)" if m.get("unpriced_calls") else ""
+    """The one-paragraph summary printed at the end of a run, read from its record; ``spec`` is
+    the VLM spec it ran with."""
+    record = run.record
+    m = record.metrics
+    cost = f"${m.cost_usd:.4f}" + (
+        f" (+{m.unpriced_calls} call(s) of a model not in the price table)" if m.unpriced_calls else ""
     )
-    answer = f"'{episode.answer}'" if episode.answer else "none"
-    how = f"{run.method.name}, {episode.config.mode}" if run.method.has_mode else run.method.name
+    answer = f"'{record.answer}'" if record.answer else "none"
+    how = f"{run.method.name}, {record.mode}" if run.method.has_mode else run.method.name
     return (
         f"{run.scene.name} with {spec} ({how}): answer {answer} "
-        f"({verdict}), ended by {episode.termination} after {m['iterations']} iteration(s) and {m['moves']} "
-        f"move(s); camera path {m['tlp']:.2f} m, final position error {m['pe']:.2f} m, orientation error "
-        f"{m['oe_deg']:.0f} deg, {'came' if m['oracle_hit'] else 'did not come'} within 0.1 m of the goal; "
-        f"{m['vlm_calls']} VLM call(s), {m['tokens_in']} tokens in / {m['tokens_out']} out, {cost}."
+        f"({record.outcome}), ended by {record.termination} after {m.iterations} iteration(s) and {m.moves} "
+        f"move(s); camera path {m.tlp:.2f} m, final position error {m.pe:.2f} m, orientation error "
+        f"{m.oe_deg:.0f} deg, {'came' if m.oracle_hit else 'did not come'} within 0.1 m of the goal; "
+        f"{m.vlm_calls} VLM call(s), {m.tokens_in} tokens in / {m.tokens_out} out, {cost}."
     )
