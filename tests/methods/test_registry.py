@@ -116,3 +116,21 @@ def test_a_method_added_to_a_registry_copy_reaches_the_sweep_checks(tmp_path):
     jobs = load_sweep_file(path, registry=with_llm).jobs(registry=with_llm)
     assert {j.llm for j in jobs if j.method == "MYL"} == {"openai:gpt-4o-mini"}
     assert {j.llm for j in jobs if j.method == "3Dx"} == {None}
+
+
+@pytest.mark.slow
+def test_a_method_added_to_a_registry_copy_runs_in_a_sweep_and_is_recorded_by_its_name(tmp_path):
+    from apvlm.app.sweep import run_job, run_sweep
+    from apvlm.records.results import ResultsFile
+
+    copy = REGISTRY.with_method(_my_planner())
+    path = tmp_path / "sweep.toml"
+    path.write_text(SWEEP.replace('"oracle", "openai:gpt-4o"', '"oracle"').replace('"3Dx", ', ""))
+    jobs = load_sweep_file(path, registry=copy).jobs(registry=copy)
+    assert [(j.method, j.vlm) for j in jobs] == [("MYP", "oracle")]
+    with pytest.raises(ConfigError, match="unknown method 'MYP'"):
+        run_job(jobs[0], str(tmp_path / "global"))  # the global registry does not know it
+    outcome = run_sweep(jobs, tmp_path / "out", registry=copy)
+    assert outcome.finished == 1 and outcome.failed == 0
+    (line,) = ResultsFile(tmp_path / "out" / "results.jsonl").load()
+    assert line.method == line.action_space == "MYP"

@@ -19,7 +19,7 @@ from apvlm.app.worlds import make_world
 from apvlm.core.errors import ConfigError
 from apvlm.core.scene import Scene, load_scene
 from apvlm.episode.loop import AgentConfig, Episode, Step
-from apvlm.methods.registry import REGISTRY, Method
+from apvlm.methods.registry import REGISTRY, Method, Registry
 from apvlm.records.episode import EPISODE_FILE, EpisodeRecord, write_episode
 from apvlm.records.pose import Pose
 from apvlm.vlm import VLMClient, make_client
@@ -89,13 +89,15 @@ def episode_client(
     *,
     seed: int = 0,
     base_url: str | None = None,
+    registry: Registry = REGISTRY,
     **options: Any,
 ) -> VLMClient:
-    """The client for ``spec``: the method's ground-truth backend reading ``truth``, or a real VLM.
+    """The client for ``spec``: the method's ground-truth backend reading ``truth`` when ``registry``
+    names ``spec`` a ground-truth policy, or a real VLM.
 
     A real VLM gets the trial's seed as its sampling seed (where the provider takes one).
     """
-    policy = REGISTRY.ground_truth(spec)
+    policy = registry.ground_truth(spec)
     if policy is not None:
         return method.ground_truth_client(policy.name, world, truth, seed=seed)
     kwargs = client_kwargs(options)
@@ -104,15 +106,17 @@ def episode_client(
 
 
 def _clients(
-    options: RunOptions, method: Method, world: World, truth: GroundTruth
+    options: RunOptions, method: Method, world: World, truth: GroundTruth, registry: Registry
 ) -> tuple[VLMClient, VLMClient | None]:
     """The VLM client (and the method's separate language model, when ``llm`` names one)."""
     extra = dict(options.client_options)
     base_url = extra.pop("base_url", None)
 
     def build(spec: str) -> VLMClient:
-        client = episode_client(spec, world, truth, method, seed=options.seed, base_url=base_url, **extra)
-        if REGISTRY.ground_truth(spec) is None:
+        client = episode_client(
+            spec, world, truth, method, seed=options.seed, base_url=base_url, registry=registry, **extra
+        )
+        if registry.ground_truth(spec) is None:
             client.preflight()
         return client
 
@@ -127,8 +131,9 @@ def run_one(
     on_start: Callable[[Scene], None] | None = None,
     on_step: Callable[[Step], None] | None = None,
     client: VLMClient | None = None,
+    registry: Registry = REGISTRY,
 ) -> EpisodeRun:
-    """Run and record one episode of ``options.method``.
+    """Run and record one episode of ``options.method``, as ``registry`` knows it.
 
     Args:
         options: What to run.
@@ -136,26 +141,29 @@ def run_one(
             preflight passed), just before the first step.
         on_step: Called with each step as it finishes.
         client: A ready VLM client to use instead of building one for ``options.vlm``.
+        registry: Where the method and the ground-truth policies are looked up (a copy with a
+            method of your own, :meth:`~apvlm.methods.registry.Registry.with_method`).
 
     Raises:
         ConfigError: An unknown method or scene, or ``llm`` for a method that takes none.
     """
     scene = load_scene(options.scene)
-    method = REGISTRY.method(options.method)  # the one resolution of the name, before building anything
+    method = registry.method(options.method)  # the one resolution of the name, before building anything
     if options.llm and not method.takes_llm:
-        takers = " ".join(m.name for m in REGISTRY if m.takes_llm)
+        takers = " ".join(m.name for m in registry if m.takes_llm)
         raise ConfigError(f"--llm is the language model of {takers} only; {method.name} takes none")
     with make_world(scene, options.robot, seed=options.seed) as world:
         truth = world  # the simulator knows its own scene; a real arm's truth would come from elsewhere
         llm = None
         if client is None:
-            client, llm = _clients(options, method, world, truth)
+            client, llm = _clients(options, method, world, truth, registry)
         if on_start is not None:
             on_start(scene)
         start = time.perf_counter()
         episode = method.run(
             world, client, options.agent, query=scene.query, truth=truth, llm_client=llm, on_step=on_step
         )
+        episode.method = method.name  # the registry's name is the record's, whatever the runner calls itself
         wall = time.perf_counter() - start
         meta = {
             "scene": scene.name,

@@ -27,13 +27,16 @@ from typing import Any
 from apvlm.app.jobs import Job
 from apvlm.core.errors import ConfigError
 from apvlm.core.files import append_line
+from apvlm.methods.registry import REGISTRY, Registry
 from apvlm.records.results import RESULTS_FILE, ResultsFile, ResultsLine
 
 __all__ = ["SweepOutcome", "run_job", "run_sweep"]
 
 
-def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) -> ResultsLine:
-    """Run one job and return its results line (runs in a worker process or Ray task)."""
+def run_job(
+    job: Job, out: str, client_options: dict[str, Any] | None = None, *, registry: Registry = REGISTRY
+) -> ResultsLine:
+    """Run one job with ``registry``'s method and return its results line (in a worker process or Ray task)."""
     from apvlm.app.run import RunOptions, run_one
     from apvlm.episode.loop import AgentConfig
 
@@ -49,15 +52,15 @@ def run_job(job: Job, out: str, client_options: dict[str, Any] | None = None) ->
         llm=job.llm,
         client_options=tuple(sorted((client_options or {}).items())),
     )
-    record = run_one(options).record  # the record as written: no second read of episode.json
+    record = run_one(options, registry=registry).record  # the record as written: no second read of episode.json
     return ResultsLine.from_record(
         record, key=job.key, method=job.method, job=job.as_dict(), episode_dir=f"episodes/{job.key}"
     )
 
 
-def _safe_run(job: Job, out: str, client_options: dict[str, Any] | None) -> dict[str, Any]:
+def _safe_run(job: Job, out: str, client_options: dict[str, Any] | None, registry: Registry) -> dict[str, Any]:
     try:
-        return {"ok": True, "record": run_job(job, out, client_options)}
+        return {"ok": True, "record": run_job(job, out, client_options, registry=registry)}
     except Exception as error:
         return {
             "ok": False,
@@ -103,13 +106,18 @@ class SweepProgress:
 
 
 def _local(
-    jobs: list[Job], out: str, options: dict[str, Any] | None, workers: int, should_stop: Callable[[], bool]
+    jobs: list[Job],
+    out: str,
+    options: dict[str, Any] | None,
+    registry: Registry,
+    workers: int,
+    should_stop: Callable[[], bool],
 ) -> Iterable[dict[str, Any]]:
     if workers <= 1:
         for job in jobs:
             if should_stop():
                 return
-            yield _safe_run(job, out, options)
+            yield _safe_run(job, out, options, registry)
         return
     # spawn: every worker starts clean and makes its own GL context (one renderer per worker).
     context = multiprocessing.get_context("spawn")
@@ -120,7 +128,7 @@ def _local(
         while queue or pending:
             while queue and len(pending) < 2 * workers and not should_stop():
                 job = queue.pop(0)
-                future = pool.submit(_safe_run, job, out, options)
+                future = pool.submit(_safe_run, job, out, options, registry)
                 jobs_of[future] = job
                 pending.add(future)
             if should_stop():
@@ -156,6 +164,7 @@ def _ray(
     jobs: list[Job],
     out: str,
     options: dict[str, Any] | None,
+    registry: Registry,
     workers: int,
     address: str | None,
     should_stop: Callable[[], bool],
@@ -179,7 +188,7 @@ def _ray(
         while queue or pending:
             while queue and len(pending) < limit and not should_stop():
                 job = queue.pop(0)
-                ref = remote.remote(job, out, options)
+                ref = remote.remote(job, out, options, registry)
                 jobs_of[ref] = job
                 pending.append(ref)
             if should_stop():
@@ -215,6 +224,7 @@ def run_sweep(
     address: str | None = None,
     client_options: dict[str, Any] | None = None,
     budget_usd: float | None = None,
+    registry: Registry = REGISTRY,
     on_progress: Callable[[SweepProgress], None] = lambda progress: None,
     log: Callable[[str], None] = lambda line: None,
 ) -> SweepOutcome:
@@ -230,6 +240,7 @@ def run_sweep(
             every node sees (a shared file system).
         client_options: Extra arguments for every episode's VLM client (``make_client``).
         budget_usd: Stop submitting new episodes once the sweep's new episodes cost this much.
+        registry: Where the jobs' methods are looked up (the one the sweep file was validated with).
         on_progress: Called with the sweep's progress before the first episode and after each
             recorded one (the CLI draws its progress bar from it).
         log: Where one-line messages go (the CLI prints them).
@@ -256,6 +267,7 @@ def run_sweep(
             address=address,
             client_options=client_options,
             budget_usd=budget_usd,
+            registry=registry,
             on_progress=on_progress,
             log=log,
         )
@@ -272,6 +284,7 @@ def _run_locked(
     address: str | None,
     client_options: dict[str, Any] | None,
     budget_usd: float | None,
+    registry: Registry,
     on_progress: Callable[[SweepProgress], None],
     log: Callable[[str], None],
 ) -> SweepOutcome:
@@ -297,9 +310,9 @@ def _run_locked(
 
     finished = failed = 0
     stream = (
-        _local(todo, str(out), client_options, workers, should_stop)
+        _local(todo, str(out), client_options, registry, workers, should_stop)
         if executor == "local"
-        else _ray(todo, str(out), client_options, workers, address, should_stop)
+        else _ray(todo, str(out), client_options, registry, workers, address, should_stop)
     )
     errors = out / "errors.jsonl"
     for item in stream:
