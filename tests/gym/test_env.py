@@ -85,6 +85,7 @@ def test_a_tour_that_looks_into_the_mug_ends_the_episode_with_reward_and_a_recor
     assert info["metrics"]["moves"] == 2 and info["metrics"]["tlp"] > 0.5
     record = json.loads((tmp_path / "episode_000" / "episode.json").read_text())
     assert record["success"] and record["termination"] == "answered" and record["seed"] == 0
+    assert record["home"]["position"] == [-0.1, 0.3, 0.8] and record["goal"] is not None  # as apvlm run's
     assert [s["outcome"] for s in record["steps"]] == ["moved", "moved", "answered"]
     # the policy was shown the grid at the views it acted on, not at the last one
     assert [s["overlay"] is not None for s in record["steps"]] == [True, True, False]

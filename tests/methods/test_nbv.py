@@ -12,7 +12,7 @@ from apvlm.episode.loop import AgentConfig
 from apvlm.methods.nbv import NBVConfig, NextBestView, region_of_interest, run_nbv
 from apvlm.methods.registry import method
 from apvlm.methods.voxels import FREE, OCCUPIED, UNKNOWN
-from apvlm.records.episode import write_episode
+from apvlm.records.episode import RunIdentity, write_episode
 from apvlm.world.sim.world import SimWorld
 
 BALL_XY = (0.05, 0.45)
@@ -151,7 +151,9 @@ def test_episode_is_recorded_like_ap_vlm(far_wall, tmp_path):
     assert episode.metrics["tlp"] > 0 and episode.metrics["moves"] >= 1
     assert episode.metrics["vlm_calls"] == len(episode.steps)  # one analyzer call per view
     assert all(c.prompt_name == "analyzer" for s in episode.steps for c in s.calls)
-    record = json.loads(write_episode(episode, tmp_path / "ep", meta={"scene": "ball_wall_far"}).model_dump_json())
+    record = json.loads(
+        write_episode(episode, tmp_path / "ep", run=RunIdentity(scene="ball_wall_far")).model_dump_json()
+    )
     assert record["action_space"] == "NBV" and record["success"] is True
     assert record["steps"][0]["action"]["description"] == episode.steps[0].action.describe()
 

@@ -10,7 +10,7 @@ from apvlm.core.scene import load_scene
 from apvlm.episode.loop import AgentConfig
 from apvlm.methods.registry import REGISTRY, method
 from apvlm.methods.tgcsr import TGCSRConfig, fixed_views, run_tgcsr, scene_centre
-from apvlm.records.episode import write_episode
+from apvlm.records.episode import RunIdentity, write_episode
 from apvlm.vlm import Outcome, make_client
 from apvlm.world.sim.world import SimWorld
 from fake_servers import FAKE_KEY, FakeOpenAI, chat_reply
@@ -108,7 +108,7 @@ def test_oracle_answers_when_a_fixed_view_shows_the_target(ball_world, tmp_path)
     asked = episode.steps[1]
     assert ball_world.target_identifiable(asked.T_base_cam)  # the oracle LLM chose a view that shows it
     assert episode.metrics["tlp"] == 0.0 and np.allclose(episode.trajectory, [ball_world.T_base_home[:3, 3]], atol=1e-3)
-    record = json.loads(write_episode(episode, tmp_path / "ep", meta={"scene": "ball_by_box"}).model_dump_json())
+    record = json.loads(write_episode(episode, tmp_path / "ep", run=RunIdentity(scene="ball_by_box")).model_dump_json())
     assert record["action_space"] == "TGCSR" and record["success"] is True
     assert [c["prompt_name"] for s in record["steps"] for c in s["calls"]] == [
         "tgcsr_describe",

@@ -20,7 +20,7 @@ from apvlm.core.errors import ConfigError
 from apvlm.core.scene import Scene, load_scene
 from apvlm.episode.loop import AgentConfig, Episode, Step
 from apvlm.methods.registry import REGISTRY, Method, Registry
-from apvlm.records.episode import EPISODE_FILE, EpisodeRecord, write_episode
+from apvlm.records.episode import EPISODE_FILE, EpisodeRecord, RunIdentity, write_episode
 from apvlm.records.pose import Pose
 from apvlm.vlm import VLMClient, make_client
 from apvlm.vlm.usage import PriceTable
@@ -165,18 +165,18 @@ def run_one(
         )
         episode.method = method.name  # the registry's name is the record's, whatever the runner calls itself
         wall = time.perf_counter() - start
-        meta = {
-            "scene": scene.name,
-            "robot": options.robot,
-            "vlm": options.vlm,
-            "seed": options.seed,
-            "home": Pose.from_matrix(world.T_base_home),
-            "goal": Pose.from_matrix(world.T_base_goal) if world.T_base_goal is not None else None,
-            "answers": list(scene.answers),
-            "llm": options.llm,
-            "wall_time_s": round(wall, 3),
-        }
-        record = write_episode(episode, options.out, meta=meta, world=world)
+        identity = RunIdentity(
+            scene=scene.name,
+            robot=options.robot,
+            vlm=options.vlm,
+            seed=options.seed,
+            home=Pose.from_matrix(world.T_base_home),
+            goal=Pose.from_matrix(world.T_base_goal),
+            answers=tuple(scene.answers),
+            llm=options.llm,
+            wall_time_s=round(wall, 3),
+        )
+        record = write_episode(episode, options.out, run=identity, world=world)
         close = getattr(client.transport, "close", None)
         if close is not None:
             close()

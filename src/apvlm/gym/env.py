@@ -39,7 +39,8 @@ from apvlm.episode.metrics import episode_metrics
 from apvlm.gym.spaces import ActionMapping
 from apvlm.methods.registry import REGISTRY
 from apvlm.perception.observer import EnhancedObserver
-from apvlm.records.episode import EPISODE_FILE, write_episode
+from apvlm.records.episode import EPISODE_FILE, RunIdentity, write_episode
+from apvlm.records.pose import Pose
 from apvlm.vlm.replies import AnalyzerReply
 from apvlm.world.ground_truth import WorldWithTruth
 
@@ -269,13 +270,14 @@ class ActivePerceptionEnv(gymnasium.Env[dict[str, Any], Any]):
     def _write_record(self, record_dir: Path) -> str:
         folder = record_dir / f"episode_{self._episodes:03d}"
         self._episodes += 1
-        meta = {
-            "scene": self._scene.name,
-            "robot": self._robot,
-            "vlm": "gymnasium-policy",
-            "seed": self._trial,
-            "answers": list(self._scene.answers),
-            "llm": None,
-        }
-        write_episode(self._episode(), folder, meta=meta, world=self._world)
+        identity = RunIdentity(
+            scene=self._scene.name,
+            robot=self._robot,
+            vlm="gymnasium-policy",
+            seed=self._trial,
+            home=Pose.from_matrix(self._sim.T_base_home),
+            goal=Pose.from_matrix(self._sim.T_base_goal),
+            answers=tuple(self._scene.answers),
+        )
+        write_episode(self._episode(), folder, run=identity, world=self._world)
         return str(folder / EPISODE_FILE)

@@ -36,6 +36,7 @@ from apvlm.vlm import CallLog, CallRecord
 from apvlm.vlm.call_log import CALL_LOG_NAME
 
 __all__ = [
+    "RunIdentity",
     "EPISODE_FILE",
     "TIMING_FIELDS",
     "ActionRecord",
@@ -210,6 +211,28 @@ class CameraRecord(BaseModel):
     def K(self) -> np.ndarray:
         """(3, 3) camera matrix."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+
+class RunIdentity(BaseModel):
+    """Who ran an episode, on what: what the writer is told besides the episode itself.
+
+    Attributes:
+        scene: The scene's name. robot, vlm, seed, llm: The run's robot, VLM spec, trial seed and
+            TGCSR's separate language model. home, goal: The home view and the trial's goal view.
+        answers: The scene's accepted answers. wall_time_s: Wall time of the episode [s].
+    """
+
+    model_config = _STRICT
+
+    scene: str
+    robot: str | None = None
+    vlm: str | None = None
+    seed: int | None = None
+    home: Pose | None = None
+    goal: Pose | None = None
+    answers: tuple[str, ...] = ()
+    llm: str | None = None
+    wall_time_s: float | None = None
 
 
 class EpisodeSummary(BaseModel):
@@ -396,7 +419,7 @@ def _camera(episode: Episode) -> CameraRecord | None:
 
 
 def episode_record(
-    episode: Episode, *, steps: tuple[StepRecord, ...], meta: dict[str, Any], world: Any = None
+    episode: Episode, *, steps: tuple[StepRecord, ...], run: RunIdentity, world: Any = None
 ) -> EpisodeRecord:
     """The record of a finished episode (its step records already made, images written)."""
     space, formats = _space_and_formats(episode)
@@ -404,7 +427,7 @@ def episode_record(
     return EpisodeRecord(
         apvlm_version=__version__,
         git_revision=git_revision(),
-        **meta,
+        **run.model_dump(),
         action_space=episode.method,
         mode=c.mode,
         config=RunConfigRecord(
@@ -430,14 +453,13 @@ def episode_record(
     )
 
 
-def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any], world: Any = None) -> EpisodeRecord:
+def write_episode(episode: Episode, out: Path, *, run: RunIdentity, world: Any = None) -> EpisodeRecord:
     """Write the episode folder (``episode.json``, ``calls.jsonl``, the images); returns the record written.
 
     Args:
         episode: The finished episode.
         out: The folder (created if needed).
-        meta: Run identity: ``scene`` and any of ``robot``, ``vlm``, ``seed``, ``home``, ``goal``
-            (:class:`Pose`), ``answers``, ``llm``, ``wall_time_s`` (see :class:`EpisodeSummary`).
+        run: Who ran it, on what (:class:`RunIdentity`).
         world: The world the episode ran in, for the table's markers and objects (see
             :func:`apvlm.records.scene.scene_record`); without it the record has no layout.
     """
@@ -451,7 +473,7 @@ def write_episode(episode: Episode, out: Path, *, meta: dict[str, Any], world: A
         for call in step.calls:
             log.append(call)
     steps = tuple(_step_record(s, out) for s in episode.steps)
-    record = episode_record(episode, steps=steps, meta=meta, world=world)
+    record = episode_record(episode, steps=steps, run=run, world=world)
     write_atomic(out / EPISODE_FILE, record.model_dump_json(indent=2) + "\n")
     return record
 
