@@ -235,16 +235,14 @@ class RunIdentity(BaseModel):
     wall_time_s: float | None = None
 
 
-class EpisodeSummary(BaseModel):
+class EpisodeSummary(RunIdentity):
     """What every record of an episode holds: identity, configuration, outcome and metrics.
 
     Attributes:
         schema_version: The records' schema version (:data:`apvlm.records.version.SCHEMA_VERSION`).
         apvlm_version: The package version that wrote it. git_revision: The source revision, if known.
-        scene, robot, vlm, seed, llm: The run's identity (``llm``: TGCSR's separate language model).
-        home, goal: The home view and the trial's goal view (``T_base_cam``).
-        answers: The scene's accepted answers.
-        wall_time_s: Wall time of the episode [s].
+        The run's identity (scene, robot, vlm, seed, home, goal, answers, llm, wall_time_s) comes
+        from :class:`RunIdentity`.
         action_space: The method (one of the eight spaces, or a baseline's name). mode: ``two-call`` or ``one-call``.
         config: The agent's configuration. query: The question.
         success, answer, confidence, best_guess, termination: The outcome (see :class:`apvlm.episode.loop.Episode`).
@@ -256,15 +254,6 @@ class EpisodeSummary(BaseModel):
     schema_version: int = SCHEMA_VERSION
     apvlm_version: str
     git_revision: str | None = None
-    scene: str
-    robot: str | None = None
-    vlm: str | None = None
-    seed: int | None = None
-    home: Pose | None = None
-    goal: Pose | None = None
-    answers: tuple[str, ...] = ()
-    llm: str | None = None
-    wall_time_s: float | None = None
     action_space: str
     mode: str
     config: RunConfigRecord
