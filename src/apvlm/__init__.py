@@ -1,12 +1,27 @@
 """apvlm: AP-VLM, scene exploration by vision-language models, in MuJoCo and on real arms."""
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
+
+from functools import cache
 
 from apvlm.core.errors import ApvlmError
 
-try:
-    __version__ = version("apvlm")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0"
-
 __all__ = ["ApvlmError", "__version__"]
+
+
+def __getattr__(name: str) -> str:
+    """``__version__``, read from the installed package's metadata when first asked for (importing
+    :mod:`importlib.metadata` takes 40 ms, which every ``apvlm`` command would otherwise pay)."""
+    if name == "__version__":
+        return _version()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+@cache
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("apvlm")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        return "0.0.0"

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from apvlm.app.calibrate import calibrate_handeye, calibrate_intrinsics_from, default_handeye_poses, read_images
-from apvlm.cli.calibrate import add_parser, handeye_command, teach_command
+from apvlm.cli.calibrate import add_calibrate_arguments, handeye_command, teach_command
 from apvlm.core.errors import ConfigError
 from apvlm.core.scene import load_scene
 from apvlm.perception.charuco import CharucoSpec
@@ -38,7 +38,7 @@ class Borrowed:
 
 def parse(argv: list[str]) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog="apvlm")
-    add_parser(parser.add_subparsers(dest="command", required=True))
+    add_calibrate_arguments(parser.add_subparsers(dest="command", required=True).add_parser("calibrate"))
     return parser.parse_args(argv)
 
 

@@ -6,7 +6,7 @@ import argparse
 
 import pytest
 
-from apvlm.cli.hardware import add_hardware_arguments, add_robot_parser, hardware_options
+from apvlm.cli.hardware import add_hardware_arguments, add_robot_arguments, hardware_options
 from apvlm.core.errors import ConfigError
 
 
@@ -40,7 +40,7 @@ def test_the_camera_default_and_a_required_arm_are_the_commands_choice():
     with pytest.raises(SystemExit):
         parse([], arm_required=True)
     parser = argparse.ArgumentParser(prog="apvlm")
-    add_robot_parser(parser.add_subparsers(dest="command"), ("fr3",))
+    add_robot_arguments(parser.add_subparsers(dest="command").add_parser("robot"), ("fr3",))
     with pytest.raises(SystemExit):  # robot check runs on a real arm only
         parser.parse_args(["robot", "check"])
     assert parser.parse_args(["robot", "check", "--arm", "franky:h"]).arm == "franky:h"

@@ -86,7 +86,7 @@ def test_run_and_eval_take_the_same_agent_flags_and_only_given_ones_count(tmp_pa
     commands = parser._subparsers._group_actions[0].choices  # type: ignore[union-attr]
 
     def agent_flags(name):
-        return {o for a in commands[name]._actions for o in a.option_strings if a.dest in AGENT_FIELDS}
+        return {o for a in commands[name].complete()._actions for o in a.option_strings if a.dest in AGENT_FIELDS}
 
     assert agent_flags("run") == agent_flags("eval") >= {"--budget", "--max-iterations", "--mode", "--confidence"}
     args = parser.parse_args(["eval", "--protocol", "table1", "--budget", "verdicts", "--out", str(tmp_path)])

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from apvlm.cli.errors import NoMarkerError
-from apvlm.cli.overlay import add_overlay_parser, overlay_command
+from apvlm.cli.overlay import add_overlay_arguments, overlay_command
 from apvlm.core.errors import ConfigError
 from apvlm.core.scene import packaged_scenes
 from apvlm.perception.errors import IntrinsicsFileError
@@ -44,7 +44,7 @@ def _write_inputs(tmp_path, world):
 
 def _parse(argv):
     parser = argparse.ArgumentParser(prog="apvlm")
-    add_overlay_parser(parser.add_subparsers(dest="command"))
+    add_overlay_arguments(parser.add_subparsers(dest="command").add_parser("overlay"))
     return parser.parse_args(argv)
 
 

@@ -81,10 +81,10 @@ def test_cli_choices_are_the_registry_names():
 
     parser = _parser()
     commands = next(a for a in parser._actions if a.dest == "command").choices
-    run = {a.dest: a for a in commands["run"]._actions}
+    run = {a.dest: a for a in commands["run"].complete()._actions}
     assert tuple(run["action_space"].choices) == REGISTRY.names
     for name in ("run", "demo", "scenes"):
-        robot = next(a for a in commands[name]._actions if a.dest == "robot")
+        robot = next(a for a in commands[name].complete()._actions if a.dest == "robot")
         assert tuple(robot.choices) == ROBOTS
 
 

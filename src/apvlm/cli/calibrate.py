@@ -8,7 +8,7 @@
 (record camera poses of the arm moved by hand, for ``calibrate handeye --poses``; the arm is never commanded)
 ``apvlm calibrate board --out board.png [--dpi 300]``
 
-Wire it with ``add_parser(sub)`` in :mod:`apvlm.cli.main`.
+Wire it with ``add_calibrate_arguments(parser)`` in :mod:`apvlm.cli.main`.
 """
 
 from __future__ import annotations
@@ -30,7 +30,14 @@ from apvlm.core.errors import ConfigError
 if TYPE_CHECKING:
     from apvlm.app.worlds import HardwareOptions
 
-__all__ = ["add_parser", "intrinsics_command", "handeye_command", "teach_command", "board_command", "board_spec"]
+__all__ = [
+    "add_calibrate_arguments",
+    "intrinsics_command",
+    "handeye_command",
+    "teach_command",
+    "board_command",
+    "board_spec",
+]
 
 HANDEYE_CAMERA = "realsense"
 """``calibrate handeye``'s default ``--camera``: a real camera (the shared default, ``twin``, would
@@ -72,9 +79,8 @@ def board_spec(args: argparse.Namespace):
     )
 
 
-def add_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Add ``calibrate intrinsics|handeye|teach|board`` to the ``apvlm`` subcommands."""
-    calibrate = subparsers.add_parser("calibrate", help="calibrate a camera's intrinsics or the hand-eye transform")
+def add_calibrate_arguments(calibrate: argparse.ArgumentParser) -> None:
+    """Add ``intrinsics|handeye|teach|board`` to the parser of ``apvlm calibrate``."""
     sub = calibrate.add_subparsers(dest="calibrate_command", required=True)
 
     intrinsics = sub.add_parser("intrinsics", help="camera intrinsics from pictures (or a video) of a ChArUco board")
@@ -127,7 +133,6 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     board.add_argument("--dpi", type=float, default=300.0, help="printer resolution (default 300)")
     _add_board_arguments(board)
     board.set_defaults(func=board_command)
-    return calibrate
 
 
 def intrinsics_command(args: argparse.Namespace, *, out: TextIO | None = None) -> int:

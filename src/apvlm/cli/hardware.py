@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from apvlm.app.worlds import HardwareOptions
     from apvlm.world.real.safety import Confirm, MotionPreview
 
-__all__ = ["add_hardware_arguments", "hardware_options", "confirm_prompt", "add_robot_parser"]
+__all__ = ["add_hardware_arguments", "hardware_options", "confirm_prompt", "add_robot_arguments"]
 
 
 def add_hardware_arguments(
@@ -252,9 +252,8 @@ def _cmd_robot_check(args: argparse.Namespace) -> int:
     return ExitCode.OK
 
 
-def add_robot_parser(sub: argparse._SubParsersAction, robots: tuple[str, ...]) -> None:
-    """``apvlm robot check``."""
-    robot = sub.add_parser("robot", help="check a real arm: connect, versions, a 2 cm motion and back")
+def add_robot_arguments(robot: argparse.ArgumentParser, robots: tuple[str, ...]) -> None:
+    """Add ``check`` to the parser of ``apvlm robot``."""
     robot_sub = robot.add_subparsers(dest="robot_command", required=True)
     check = robot_sub.add_parser("check", help="connect, print versions, move the camera 2 cm up and back")
     check.add_argument("--robot", choices=robots, help="the arm's twin model (default: fr3 for franky, ur5e for ur)")

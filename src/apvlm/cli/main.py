@@ -566,28 +566,52 @@ def _client_options(args: argparse.Namespace) -> dict[str, Any]:
     return options
 
 
-def _parser() -> argparse.ArgumentParser:
-    from apvlm import __version__
+class _CommandParser(argparse.ArgumentParser):
+    """A sub-command's parser that adds its arguments the first time it parses (or shows its help).
+
+    The arguments of ``run`` take their choices and defaults from the robots, the methods, the
+    agent and the VLM clients, which take a second to import; so ``apvlm --help`` imports none of
+    them and each command imports only what its own arguments need.
+
+    Args:
+        arguments: Adds the command's arguments (and its ``func``) to this parser; None for a
+            parser built whole (a command's own sub-commands).
+    """
+
+    def __init__(self, *args: Any, arguments: Callable[[argparse.ArgumentParser], None] | None = None, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self._arguments = arguments
+
+    def complete(self) -> _CommandParser:
+        """This parser with its arguments added (once)."""
+        if self._arguments is not None:
+            add, self._arguments = self._arguments, None
+            add(self)
+        return self
+
+    def parse_known_args(self, args: Any = None, namespace: Any = None) -> Any:
+        return super(_CommandParser, self.complete()).parse_known_args(args, namespace)
+
+
+def _scenes_arguments(scenes: argparse.ArgumentParser) -> None:
     from apvlm.app.worlds import ROBOTS
-    from apvlm.cli.calibrate import add_parser as add_calibrate_parser
-    from apvlm.cli.hardware import add_hardware_arguments, add_robot_parser
 
-    parser = argparse.ArgumentParser(prog="apvlm", description="AP-VLM: scene exploration by vision-language models")
-    parser.add_argument("--version", action="version", version=f"apvlm {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True)
-
-    scenes = sub.add_parser("scenes", help="list the packaged scenes, or validate a scene file")
     scenes.add_argument("--check", metavar="FILE", help="validate this scene file (or packaged name)")
-    scenes.set_defaults(func=_cmd_scenes)
-
-    from apvlm.cli.overlay import add_overlay_parser
-
-    add_overlay_parser(sub)
-
     scenes.add_argument("--render", metavar="DIR", help="render every scene from home, goal and the side")
     scenes.add_argument("--robot", choices=ROBOTS, default="panda")
+    scenes.set_defaults(func=_cmd_scenes)
 
-    run = sub.add_parser("run", help="run one episode")
+
+def _overlay_arguments(overlay: argparse.ArgumentParser) -> None:
+    from apvlm.cli.overlay import add_overlay_arguments
+
+    add_overlay_arguments(overlay)
+
+
+def _run_arguments(run: argparse.ArgumentParser) -> None:
+    from apvlm.app.worlds import ROBOTS
+    from apvlm.cli.hardware import add_hardware_arguments
+
     run.add_argument("--scene", required=True, help="packaged scene name or TOML file")
     run.add_argument(
         "--robot", choices=ROBOTS, help="robot model (default panda; with --arm: fr3 for franky, ur5e for ur)"
@@ -612,7 +636,8 @@ def _parser() -> argparse.ArgumentParser:
     add_hardware_arguments(run)
     run.set_defaults(func=_cmd_run)
 
-    ev = sub.add_parser("eval", help="run a paper protocol or a sweep file, resumably")
+
+def _eval_arguments(ev: argparse.ArgumentParser) -> None:
     ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
     ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
     ev.add_argument(
@@ -643,25 +668,77 @@ def _parser() -> argparse.ArgumentParser:
     _add_limit_arguments(ev)
     ev.set_defaults(func=_cmd_eval)
 
-    report = sub.add_parser(
-        "report",
-        help="tables (Markdown, CSV, LaTeX), plots and pages of a sweep folder, or the page of an episode folder",
-    )
+
+def _report_arguments(report: argparse.ArgumentParser) -> None:
     report.add_argument("folder")
     _add_convention_arguments(report)
     report.set_defaults(func=_cmd_report)
 
-    bench = sub.add_parser("bench", help="per-stage timings of the simulated world, as JSON")
+
+def _bench_arguments(bench: argparse.ArgumentParser) -> None:
     bench.set_defaults(func=_cmd_bench)
 
-    demo = sub.add_parser("demo", help="one oracle episode on the inclined-mug scene, no API key needed")
+
+def _demo_arguments(demo: argparse.ArgumentParser) -> None:
+    from apvlm.app.worlds import ROBOTS
+
     demo.add_argument("--robot", choices=ROBOTS, default="panda")
     demo.add_argument("--out", type=_folder_name, default="runs/demo", help="output folder (default: runs/demo)")
     _add_overwrite_argument(demo)
     demo.set_defaults(func=_cmd_demo)
 
-    add_robot_parser(sub, ROBOTS)
-    add_calibrate_parser(sub)
+
+def _robot_arguments(robot: argparse.ArgumentParser) -> None:
+    from apvlm.app.worlds import ROBOTS
+    from apvlm.cli.hardware import add_robot_arguments
+
+    add_robot_arguments(robot, ROBOTS)
+
+
+def _calibrate_arguments(calibrate: argparse.ArgumentParser) -> None:
+    from apvlm.cli.calibrate import add_calibrate_arguments
+
+    add_calibrate_arguments(calibrate)
+
+
+_COMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None]], ...] = (
+    ("scenes", "list the packaged scenes, or validate a scene file", _scenes_arguments),
+    ("overlay", "draw the AP-VLM grid on your own photograph of the marker table", _overlay_arguments),
+    ("run", "run one episode", _run_arguments),
+    ("eval", "run a paper protocol or a sweep file, resumably", _eval_arguments),
+    (
+        "report",
+        "tables (Markdown, CSV, LaTeX), plots and pages of a sweep folder, or the page of an episode folder",
+        _report_arguments,
+    ),
+    ("bench", "per-stage timings of the simulated world, as JSON", _bench_arguments),
+    ("demo", "one oracle episode on the inclined-mug scene, no API key needed", _demo_arguments),
+    ("robot", "check a real arm: connect, versions, a 2 cm motion and back", _robot_arguments),
+    ("calibrate", "calibrate a camera's intrinsics or the hand-eye transform", _calibrate_arguments),
+)
+"""The sub-commands in the order ``apvlm --help`` lists them: name, help line, and what adds their arguments."""
+
+
+class _Version(argparse.Action):
+    """``--version``: looks the installed version up only when asked (reading it takes 40 ms)."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kwargs: Any):
+        super().__init__(option_strings, dest, nargs=0, help="show program's version number and exit", **kwargs)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: Any, values: Any, option_string: Any = None):
+        from apvlm import __version__
+
+        print(f"apvlm {__version__}")
+        parser.exit()
+
+
+def _parser() -> argparse.ArgumentParser:
+    """The ``apvlm`` parser; each sub-command's arguments are added when it is chosen (:class:`_CommandParser`)."""
+    parser = argparse.ArgumentParser(prog="apvlm", description="AP-VLM: scene exploration by vision-language models")
+    parser.add_argument("--version", action=_Version)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_CommandParser)
+    for name, help_line, arguments in _COMMANDS:
+        sub.add_parser(name, help=help_line, arguments=arguments)
     return parser
 
 

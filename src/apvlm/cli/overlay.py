@@ -35,7 +35,7 @@ from apvlm.perception.marker_layout import load_layout
 from apvlm.perception.observer import EnhancedObservation, EnhancedObserver
 from apvlm.perception.photo import read_photo
 
-__all__ = ["add_overlay_parser", "overlay_command", "WARN_RMS_PX", "WARN_RMS_FRACTION"]
+__all__ = ["add_overlay_arguments", "overlay_command", "WARN_RMS_PX", "WARN_RMS_FRACTION"]
 
 WARN_RMS_PX = 2.0
 """A marker fit worse than this RMS corner reprojection error [px] gets a warning (see the module docs)."""
@@ -44,13 +44,9 @@ WARN_RMS_FRACTION = 0.01
 """The warning's bound as a fraction of the fitted markers' mean apparent side, used when above :data:`WARN_RMS_PX`."""
 
 
-def add_overlay_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Add the ``overlay`` sub-command to an argparse sub-parser set; returns its parser."""
-    parser = subparsers.add_parser(
-        "overlay",
-        help="draw the AP-VLM grid on your own photograph of the marker table",
-        description=__doc__.split("\n\n")[1],
-    )
+def add_overlay_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the arguments of ``apvlm overlay`` (and its description) to its sub-command parser."""
+    parser.description = __doc__.split("\n\n")[1]
     parser.add_argument("image", type=Path, help="the photograph (PNG, JPEG, ...)")
     parser.add_argument(
         "--intrinsics", type=Path, required=True, help="intrinsics file: apvlm TOML, OpenCV YAML/XML, or JSON"
@@ -65,7 +61,6 @@ def add_overlay_parser(subparsers: argparse._SubParsersAction) -> argparse.Argum
     )
     parser.add_argument("--out", type=Path, required=True, help="where to write the overlay PNG")
     parser.set_defaults(func=overlay_command)
-    return parser
 
 
 def overlay_command(args: argparse.Namespace) -> int:
