@@ -11,6 +11,7 @@ is validated, and the prompt shows the same schema.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 from typing import Any
 
@@ -29,11 +30,19 @@ def provider_schema(model: type[BaseModel]) -> dict[str, Any]:
 
     Returns:
         A self-contained schema (no ``$defs``) with all properties required and no
-        additional properties.
+        additional properties; a new dict at each call (the caller may change it).
     """
+    return json.loads(_schema_text(model))
+
+
+@functools.cache
+def _schema_text(model: type[BaseModel]) -> str:
+    """:func:`provider_schema` as JSON text, built once per model: every call's request, its reply
+    format and its hash take the schema, and pydantic takes a few ms to build it. A reply model
+    is a class that does not change (:mod:`apvlm.vlm.replies` builds one per action space)."""
     raw = model.model_json_schema()
     defs = raw.pop("$defs", {})
-    return _tighten(raw, defs)
+    return json.dumps(_tighten(raw, defs))
 
 
 def _tighten(node: Any, defs: dict[str, Any]) -> Any:
@@ -60,7 +69,7 @@ def _tighten(node: Any, defs: dict[str, Any]) -> Any:
 
 def reply_format_text(model: type[BaseModel]) -> str:
     """Return the reply-format instruction that fills a template's ``$reply_format``."""
-    schema = json.dumps(provider_schema(model))
+    schema = _schema_text(model)
     return (
         "Reply with one JSON object and nothing else (no code fences, no text around it), "
         f"matching this JSON schema:\n{schema}"
