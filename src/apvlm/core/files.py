@@ -1,7 +1,7 @@
 """Durable file writes shared by the records: whole lines appended, whole files replaced.
 
-A line is appended with one ``write`` on a descriptor opened for appending and synced before the
-call returns, so a process killed at any moment leaves whole lines (at worst one torn last line,
+A line is appended with one ``write`` on a descriptor opened for appending and (unless told
+otherwise) synced before the call returns, so a process killed at any moment leaves whole lines (at worst one torn last line,
 which readers skip); a line the disk has no room for is taken back and raises. A file is
 replaced through a temporary file and an atomic rename. Every failed write raises
 :class:`OSError` naming the file, so that nothing is reported written that was not.
@@ -28,8 +28,14 @@ if TYPE_CHECKING:
 __all__ = ["append_line", "check_writable_folder", "write_atomic", "write_image"]
 
 
-def append_line(path: str | Path, line: str) -> None:
+def append_line(path: str | Path, line: str, *, sync: bool = True) -> None:
     """Append ``line`` (a newline is added, keys are removed) to ``path`` durably.
+
+    Args:
+        path: The file (created, with its folders, if need be).
+        line: The line.
+        sync: Wait until the line is on the disk (``fsync``, 1 to 10 ms), so that it outlives a
+            crash of the system too; without it the line outlives the process once this returns.
 
     Raises:
         OSError: The line could not be written whole (a full disk: the part written is cut off
@@ -48,7 +54,8 @@ def append_line(path: str | Path, line: str) -> None:
                 if written == 0:
                     raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
                 rest = rest[written:]
-            os.fsync(fd)
+            if sync:
+                os.fsync(fd)
         except OSError as error:
             os.ftruncate(fd, size)
             raise OSError(error.errno, error.strerror, str(path)) from None

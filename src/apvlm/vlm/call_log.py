@@ -1,10 +1,13 @@
 """The run's call log: every :class:`CallRecord` as one JSON line in ``<run dir>/calls.jsonl``.
 
-Each record is written with one ``write`` on a file opened for appending and flushed to disk, so
-lines from concurrent writers do not interleave and a killed run loses at most the line in
-flight; :func:`read_call_log` skips a truncated last line. The replay backend reads this file.
+Each record is written with one ``write`` on a file opened for appending, so lines from
+concurrent writers do not interleave and a killed run loses at most the line in flight;
+:func:`read_call_log` skips a truncated last line. The replay backend reads this file.
 An episode's log is written into the episode's staging folder with the rest of the episode, so a
-finished episode folder holds its whole log (:func:`apvlm.records.episode.write_episode`).
+finished episode folder holds its whole log (:func:`apvlm.records.episode.write_episode`). A line
+is not synced to the disk (an ``fsync`` per call was 1 to 10 ms): the log is as durable as the
+``episode.json`` beside it, which a system crash before the disk caught up would lose as well,
+and an unfinished episode's folder is never read (the episode runs again).
 """
 
 from __future__ import annotations
@@ -37,9 +40,9 @@ class CallLog:
         self._lock = threading.Lock()
 
     def append(self, record: CallRecord) -> None:
-        """Append one record as one line, flushed and synced."""
+        """Append one record as one line (not synced: see the module's docs)."""
         with self._lock:
-            append_line(self.path, record.model_dump_json())
+            append_line(self.path, record.model_dump_json(), sync=False)
 
     def read(self) -> list[CallRecord]:
         """Return the records written so far (see :func:`read_call_log`)."""
