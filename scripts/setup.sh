@@ -36,8 +36,8 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 "$VENV/bin/python" -m pip install -q --disable-pip-version-check -e ".[test]"
 # An editable install leaves src/ uncompiled, and with PYTHONDONTWRITEBYTECODE set (as on some CI
-# machines) every command would compile the modules it imports again: `apvlm --help` took 0.6 s
-# instead of 0.1 s. Python reads the .pyc files written here whatever that variable says, and
-# compiles in memory only a module edited since.
+# machines) every command would compile again each module it imports (`apvlm run` imports about
+# 90). Python reads the .pyc files written here whatever that variable says, and compiles in
+# memory only a module edited since.
 "$VENV/bin/python" -m compileall -q src
 touch "$VENV/.installed"
