@@ -17,6 +17,7 @@ from typing import Any
 
 from apvlm.app.worlds import HardwareOptions, make_real_world, make_world
 from apvlm.core.errors import ConfigError
+from apvlm.core.memory import release_free_memory
 from apvlm.core.scene import Scene, load_scene
 from apvlm.episode.limits import EpisodeLimits
 from apvlm.episode.loop import AgentConfig, Episode, Step
@@ -195,6 +196,7 @@ def run_one(
     else:
         world_cm = make_real_world(scene, options.robot, hardware, confirm=confirm)
     with world_cm as world:
+        release_free_memory()  # the model compile's freed scratch, ~70 MiB of the run's peak otherwise
         # the simulator knows its own scene; on hardware the twin holds the scene file's layout
         truth: GroundTruth = world if hardware is None else world.twin
         llm = None
