@@ -1,1 +1,1 @@
-"""Shared nouns every layer uses: geometry and frames, errors, atomic files, statistics, the scene file model."""
+"""Shared nouns every layer uses: geometry and frames, errors, atomic files, freed memory given back, statistics, the scene file model."""
