@@ -27,8 +27,10 @@ lint: $(VENV)/.installed
 	$(VENV)/bin/lint-imports
 	$(VENV)/bin/mypy
 
+# numbers, as JSON: the world's stages, then the framework's own cost (about 4 minutes)
 bench: $(VENV)/.installed
 	$(VENV)/bin/python benchmarks/world_stages.py
+	$(VENV)/bin/python benchmarks/framework.py
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
