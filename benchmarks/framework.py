@@ -1,8 +1,9 @@
 """What the framework itself costs, against an instant VLM: per iteration, per refused target, at
 start-up, per sweep episode, in memory. Prints JSON.
 
-Run: ``python benchmarks/framework.py [--repeats 5] [--table1]`` (about 4 minutes on 2 cores;
-``--table1`` adds the whole Table I protocol, 160 episodes, about 2 more). Put another tree first
+Run: ``python benchmarks/framework.py [--repeats 5] [--table1]`` (a few minutes on a quiet 2-core
+machine, by estimate; ``--repeats 3`` took 25 minutes at a load average of 10; ``--table1`` adds
+the whole Table I protocol, 160 episodes, about 2 minutes when quiet). Put another tree first
 on ``PYTHONPATH`` to measure its code with the same script: everything is measured from outside
 (``apvlm`` subprocesses, the records they write, the public methods of the simulated world), so
 the script needs nothing of the code it measures beyond its command line and records.
