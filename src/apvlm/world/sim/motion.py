@@ -110,6 +110,9 @@ class MotionPlanner:
         self._joint_lo = np.array([lo[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
         self._joint_hi = np.array([hi[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
         self.home_q = self.model.key_qpos[0].copy() if self.model.nkey else np.zeros(self.model.nq)
+        robot = np.isin(np.arange(self.model.nbody), sorted(built.robot_bodies))
+        self._robot_geom = robot[self.model.geom_bodyid]  # by geom: it belongs to the arm
+        self._geom_names = [self._geom_name(g) for g in range(self.model.ngeom)]
         self._apply_fixed(self.home_q)
 
     # -- kinematics ---------------------------------------------------------------------------
@@ -130,17 +133,16 @@ class MotionPlanner:
         self._data.qpos[:] = q
         mujoco.mj_kinematics(self.model, self._data)
         mujoco.mj_collision(self.model, self._data)
-        robot = self.built.robot_bodies
-        hits = []
-        for contact in self._data.contact[: self._data.ncon]:
-            if contact.dist >= 0.0:
-                continue
-            b1 = int(self.model.geom_bodyid[contact.geom1])
-            b2 = int(self.model.geom_bodyid[contact.geom2])
-            if b1 in robot or b2 in robot:
-                pair = f"{self._geom_name(contact.geom1)}|{self._geom_name(contact.geom2)}"
-                if pair not in hits:
-                    hits.append(pair)
+        if not self._data.ncon:
+            return []
+        contact = self._data.contact  # read as arrays: a loop over its structs is 20x slower
+        geom1, geom2 = contact.geom1, contact.geom2
+        hit = (contact.dist < 0.0) & (self._robot_geom[geom1] | self._robot_geom[geom2])
+        hits: list[str] = []
+        for g1, g2 in zip(geom1[hit].tolist(), geom2[hit].tolist(), strict=True):
+            pair = f"{self._geom_names[g1]}|{self._geom_names[g2]}"
+            if pair not in hits:
+                hits.append(pair)
         return hits
 
     def _geom_name(self, geom: int) -> str:
