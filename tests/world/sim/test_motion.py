@@ -1,10 +1,13 @@
-"""The motion planner's results: a refusal always says why."""
+"""The motion planner: a refusal always says why, and its short cuts give the exhaustive answers."""
 
+import mink
+import mujoco
 import numpy as np
 import pytest
 
 from apvlm.core.errors import ApvlmError
-from apvlm.world.sim.motion import IKResult
+from apvlm.core.geometry import look_down_rotation, make_transform, matrix_to_quat
+from apvlm.world.sim.motion import IKResult, MotionPlanner
 
 
 def test_an_ik_result_has_a_reason_exactly_when_it_failed():
@@ -15,3 +18,121 @@ def test_an_ik_result_has_a_reason_exactly_when_it_failed():
         IKResult(False, q, 0.1, 0.0)  # plan() would have crashed on reason.replace
     with pytest.raises(ApvlmError, match="reason exactly when it failed"):
         IKResult(True, q, 0.0, 0.0, "collision: table")
+
+
+@pytest.fixture
+def qp_solves(monkeypatch):
+    """Counts mink's QP solves (one per IK step)."""
+    count = [0]
+    solve_ik = mink.solve_ik
+
+    def counting(*args, **kwargs):
+        count[0] += 1
+        return solve_ik(*args, **kwargs)
+
+    monkeypatch.setattr(mink, "solve_ik", counting)
+    return count
+
+
+def _exhaustive(planner: MotionPlanner, monkeypatch) -> None:
+    """The planner with no unavoidable collision: every restart is solved, as before the short cut."""
+    monkeypatch.setattr(planner, "_unavoidable_depth", np.inf)
+
+
+def _targets(world) -> dict[str, np.ndarray]:
+    tin = world.placement.by_name("tin").T_base_obj[:3, 3]
+    return {
+        "hand in the table": make_transform(look_down_rotation(), [0.0, 0.45, 0.02]),
+        "fingers just touching the table": make_transform(look_down_rotation(), [0.0, 0.45, 0.08]),
+        "camera in the tin": make_transform(look_down_rotation(), tin + [0.0, 0.0, 0.08]),
+        "above the tin": make_transform(look_down_rotation(rot_x_rad=0.3), tin + [0.0, -0.1, 0.3]),
+        "beyond reach": make_transform(look_down_rotation(), [0.0, 0.75, 0.9]),
+    }
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot", ["panda", "ur5e"])
+def test_solve_gives_the_exhaustive_answer_and_leaves_the_random_stream_where_it_would(
+    world_factory, robot, monkeypatch
+):
+    world = world_factory("tin_upright", robot)
+    planner = world.planner
+    for name, T in _targets(world).items():
+        fast_rng, slow_rng = np.random.default_rng(7), np.random.default_rng(7)
+        fast = planner.solve(T, q_start=world.q, rng=fast_rng)
+        with monkeypatch.context() as m:
+            _exhaustive(planner, m)
+            slow = planner.solve(T, q_start=world.q, rng=slow_rng)
+        assert fast.reason == slow.reason, name
+        assert np.array_equal(fast.q, slow.q), name
+        assert (fast.position_error, fast.orientation_error) == (slow.position_error, slow.orientation_error)
+        assert fast_rng.bit_generator.state == slow_rng.bit_generator.state, name  # later plans see the same seeds
+
+
+@pytest.mark.slow
+def test_a_camera_pose_that_sinks_the_hand_into_the_table_is_refused_at_the_first_seed_reaching_it(
+    world_factory, qp_solves, monkeypatch
+):
+    world = world_factory("tin_upright", "panda")
+    T = _targets(world)["hand in the table"]
+    ik = world.planner.solve(T, q_start=world.q, rng=np.random.default_rng(7))
+    assert not ik.ok and "table|hand" in ik.reason
+    fast = qp_solves[0]
+    assert fast <= world.planner.max_iterations  # one seed: no other seed can move the hand
+    with monkeypatch.context() as m:
+        _exhaustive(world.planner, m)
+        world.planner.solve(T, q_start=world.q, rng=np.random.default_rng(7))
+    assert qp_solves[0] - fast > 5 * world.planner.max_iterations  # the 26 restarts it spared
+
+
+def test_the_geoms_fixed_by_the_camera_pose_are_the_hand_its_fingers_and_the_camera(world_factory):
+    planner = world_factory("tin_upright", "panda").planner
+    model = planner.model
+    bodies = {mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b) for b in model.geom_bodyid[planner._camera_geom]}
+    assert bodies == {"link7", "hand", "left_finger", "right_finger"}  # link7 is welded to the hand
+    assert 0.002 < planner._unavoidable_depth < 0.005  # the tolerances' reach over the fingers' length
+
+
+def _steps_without_cycles(planner: MotionPlanner, seed: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """What ``_solve_from`` computed before it looked for cycles: every step up to the limit."""
+    planner._configuration.update(seed.copy())
+    planner._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T[:3, :3])), T[:3, 3]))
+    planner._posture.set_target(seed)
+    for _ in range(planner.max_iterations):
+        v = mink.solve_ik(
+            planner._configuration, [planner._task, planner._posture], 0.2, "daqp", damping=1e-4, limits=planner._limits
+        )
+        planner._configuration.integrate_inplace(v, 0.2)
+        if planner._converged(planner._configuration.q, T):
+            break
+    return planner._apply_fixed(planner._configuration.q.copy())
+
+
+@pytest.mark.slow
+def test_ik_stuck_in_a_cycle_stops_early_at_the_configuration_all_its_steps_would_reach(world_factory, qp_solves):
+    world = world_factory("tin_upright", "ur5e")
+    planner = world.planner
+    T = _targets(world)["beyond reach"]
+    rng = np.random.default_rng(3)
+    spared = 0
+    for _ in range(6):
+        seed = planner.home_q.copy()
+        seed[planner.built.qpos_ids] = rng.uniform(planner._joint_lo, planner._joint_hi)
+        before = qp_solves[0]
+        q = planner._solve_from(seed, T)
+        used = qp_solves[0] - before
+        assert np.array_equal(q, _steps_without_cycles(planner, seed, T))
+        spared += planner.max_iterations - used
+    assert spared > 0  # some seeds did cycle (else this test shows nothing)
+
+
+@pytest.mark.slow
+def test_contacts_name_each_penetrating_pair_of_the_arm_once(world_factory):
+    world = world_factory("tin_upright", "panda")
+    planner = world.planner
+    T = _targets(world)["camera in the tin"]
+    ik = planner.solve(T, q_start=world.q)
+    hits = planner.contacts(ik.q)
+    assert len(hits) == len(set(hits)) and "camera_housing|tin" in hits
+    assert all(pair.count("|") == 1 for pair in hits)
+    assert planner.contacts(world.q) == []  # home is free

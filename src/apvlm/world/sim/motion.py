@@ -114,6 +114,42 @@ class MotionPlanner:
         self._robot_geom = robot[self.model.geom_bodyid]  # by geom: it belongs to the arm
         self._geom_names = [self._geom_name(g) for g in range(self.model.ngeom)]
         self._apply_fixed(self.home_q)
+        self._camera_geom, self._unavoidable_depth = self._camera_rigid_geoms()
+
+    def _camera_rigid_geoms(self) -> tuple[np.ndarray, float]:
+        """The geoms rigidly attached to the camera, and how deep they must sink into the table or
+        an object at one configuration reaching a camera target so that every configuration
+        reaching it (within tolerance) makes them touch too.
+
+        The attached geoms are those of the camera site's body and of the bodies joined to it by
+        no arm joint (welded, or moved only by joints held by ``fixed_qpos``: fingers): the target
+        fixes their pose. Two configurations within tolerance of the same target move a point of
+        them at distance ``r`` from the camera by at most ``2 (position_tolerance +
+        orientation_tolerance r)``, and a penetration depth changes by at most that much; 1 mm
+        more covers the collision detector's approximations.
+
+        Returns:
+            A (ngeom,) mask of the attached geoms, and that depth [m].
+        """
+        model = self.model
+
+        def held(body: int) -> bool:  # moves with its parent
+            joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
+            return all(int(model.jnt_qposadr[j]) in self.built.fixed_qpos for j in joints)
+
+        def root(body: int) -> int:  # the topmost body of the rigid group holding ``body``
+            while body != 0 and held(body):
+                body = int(model.body_parentid[body])
+            return body
+
+        top = root(int(model.site_bodyid[self._site]))
+        bodies = [b for b in range(1, model.nbody) if root(b) == top]
+        geom = np.isin(model.geom_bodyid, bodies) & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
+        self._data.qpos[:] = self.home_q
+        mujoco.mj_kinematics(model, self._data)
+        reach = np.linalg.norm(self._data.geom_xpos[geom] - self._data.site_xpos[self._site], axis=1)
+        radius = float(np.max(reach + model.geom_rbound[geom], initial=0.0))
+        return geom, 2.0 * (self.position_tolerance + self.orientation_tolerance * radius) + 1e-3
 
     # -- kinematics ---------------------------------------------------------------------------
 
@@ -130,20 +166,28 @@ class MotionPlanner:
 
     def contacts(self, q: np.ndarray) -> list[str]:
         """Penetrating contacts of the arm at ``q``, as distinct ``"part1|part2"`` names."""
+        return self._contacts(q)[0]
+
+    def _contacts(self, q: np.ndarray) -> tuple[list[str], bool]:
+        """:meth:`contacts`, and whether one of them is unavoidable at ``q``'s camera pose: a geom
+        attached to the camera sunk deeper than :meth:`_camera_rigid_geoms`'s depth into the
+        table or an object, so that no other configuration reaching that pose is free."""
         self._data.qpos[:] = q
         mujoco.mj_kinematics(self.model, self._data)
         mujoco.mj_collision(self.model, self._data)
         if not self._data.ncon:
-            return []
+            return [], False
         contact = self._data.contact  # read as arrays: a loop over its structs is 20x slower
-        geom1, geom2 = contact.geom1, contact.geom2
-        hit = (contact.dist < 0.0) & (self._robot_geom[geom1] | self._robot_geom[geom2])
+        geom1, geom2, dist = contact.geom1, contact.geom2, contact.dist
+        robot1, robot2 = self._robot_geom[geom1], self._robot_geom[geom2]
+        hit = (dist < 0.0) & (robot1 | robot2)
         hits: list[str] = []
         for g1, g2 in zip(geom1[hit].tolist(), geom2[hit].tolist(), strict=True):
             pair = f"{self._geom_names[g1]}|{self._geom_names[g2]}"
             if pair not in hits:
                 hits.append(pair)
-        return hits
+        camera = (self._camera_geom[geom1] & ~robot2) | (self._camera_geom[geom2] & ~robot1)
+        return hits, bool(np.any(camera & (dist < -self._unavoidable_depth)))
 
     def _geom_name(self, geom: int) -> str:
         """A readable name for a geom: the object (``tin``), ``table``, or the robot body it belongs to."""
@@ -164,22 +208,44 @@ class MotionPlanner:
         return float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])), rotation_angle(T[:3, :3], T_target[:3, :3])
 
     def _solve_from(self, seed: np.ndarray, T_target: np.ndarray, *, iterations: int | None = None) -> np.ndarray:
+        """IK from ``seed``: ``iterations`` steps (default :attr:`max_iterations`), fewer once the
+        camera is within a fifth of the tolerances; the configuration reached.
+
+        A step depends on the configuration alone, so once a step comes back to a configuration
+        already visited (bit for bit), the steps cycle from there (stuck at a joint limit or in a
+        local minimum): the configuration the last step would reach is read off the cycle.
+        """
         self._configuration.update(seed.copy())
         self._task.set_target(
             mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T_target[:3, :3])), T_target[:3, 3])
         )
         self._posture.set_target(seed)
         dt = 0.2
-        for _ in range(iterations or self.max_iterations):
+        n = iterations or self.max_iterations
+        q = self._configuration.q
+        visited = {q.tobytes(): 0}
+        path = [q]  # path[i]: the configuration after i steps
+        for i in range(1, n + 1):
             velocity = mink.solve_ik(
                 self._configuration, [self._task, self._posture], dt, "daqp", damping=1e-4, limits=self._limits
             )
             self._configuration.integrate_inplace(velocity, dt)
             q = self._configuration.q
-            pe, oe = self._errors(q, T_target)
-            if pe < 0.2 * self.position_tolerance and oe < 0.2 * self.orientation_tolerance:
+            if self._converged(q, T_target):
                 break
-        return self._apply_fixed(self._configuration.q.copy())
+            first = visited.setdefault(q.tobytes(), i)
+            if first != i:  # the steps from ``first`` repeat with period i - first
+                q = path[first + (n - first) % (i - first)]
+                break
+            path.append(q)
+        return self._apply_fixed(q.copy())
+
+    def _converged(self, q: np.ndarray, T_target: np.ndarray) -> bool:
+        """The camera at ``q`` is within a fifth of the tolerances of ``T_target``."""
+        T = self.camera_pose(q)
+        if not float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])) < 0.2 * self.position_tolerance:
+            return False  # far: the orientation need not be computed
+        return rotation_angle(T[:3, :3], T_target[:3, :3]) < 0.2 * self.orientation_tolerance
 
     def solve(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> IKResult:
         """A collision-free configuration putting the camera at ``T_base_cam``, or why not.
@@ -190,7 +256,8 @@ class MotionPlanner:
         rng = rng if rng is not None else np.random.default_rng(0)
         best: IKResult | None = None
         reached: list[IKResult] = []
-        for k in range(2 + 3 * self.seeds):
+        restarts = 2 + 3 * self.seeds
+        for k in range(restarts):
             if k >= 2 + self.seeds and not reached:
                 break  # no seed reached the pose at all: unreachable, stop early
             if k < 2:
@@ -202,10 +269,17 @@ class MotionPlanner:
             pe, oe = self._errors(q, T_base_cam)
             ok = pe <= self.position_tolerance and oe <= self.orientation_tolerance and self.within_limits(q)
             if ok:
-                hits = self.contacts(q)
+                hits, unavoidable = self._contacts(q)
                 result = IKResult(not hits, q, pe, oe, None if not hits else "collision: " + ", ".join(hits[:6]))
                 reached.append(result)
-                if result.ok and len([r for r in reached if r.ok]) >= 2:
+                free = [r for r in reached if r.ok]
+                if len(free) >= 2:
+                    break
+                if unavoidable and not free:  # no seed can free the camera: the answer is reached[0]
+                    # draw the seeds of the restarts left, as solving them would: rng's later users
+                    # (the episode's next plans) see the same stream
+                    left = restarts - max(k + 1, 2)
+                    rng.uniform(self._joint_lo, self._joint_hi, size=(left, len(self._joint_lo)))
                     break
             elif best is None or pe + 0.1 * oe < best.position_error + 0.1 * best.orientation_error:
                 best = IKResult(False, q, pe, oe, "unreachable")
@@ -230,14 +304,28 @@ class MotionPlanner:
                 return hits
         return []
 
-    def plan(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> Plan:
-        """Check that the camera can go from ``q_start`` to ``T_base_cam``; the path if so."""
+    def plan(
+        self,
+        T_base_cam: np.ndarray,
+        *,
+        q_start: np.ndarray,
+        rng: np.random.Generator | None = None,
+        shortest: bool = True,
+    ) -> Plan:
+        """Check that the camera can go from ``q_start`` to ``T_base_cam``; the path if so.
+
+        With ``shortest=False`` the path is the first collision-free one found, not the one
+        with the shorter camera path (``ok`` and ``reason`` are the same): for checks that only
+        ask whether a path exists, spared the Cartesian path's IK when the joint line is free.
+        """
         ik = self.solve(T_base_cam, q_start=q_start, rng=rng)
         if ik.reason is not None:  # not ok (see IKResult)
             reason = ik.reason if ik.reason == "unreachable" else ik.reason.replace("collision", "collision at goal")
             return Plan(False, np.empty((0, self.model.nq)), reason, ik)
         direct = self._segment(q_start, ik.q)
         hits = self._first_collision(direct)
+        if not hits and not shortest:
+            return Plan(True, direct, None, ik)
         cartesian = self._cartesian_path(q_start, T_base_cam)
         candidates = [p for p in ([] if hits else [direct]) + [cartesian] if p is not None]
         candidates = [p for p in candidates if p is direct or not self._first_collision(p)]

@@ -294,7 +294,7 @@ class SimWorld:
         outside = self.outside(T_base_cam)
         if outside is not None:
             return PlanCheck(False, outside)
-        plan = self.planner.plan(T_base_cam, q_start=self.planner.home_q, rng=np.random.default_rng(0))
+        plan = self.planner.plan(T_base_cam, q_start=self.planner.home_q, rng=np.random.default_rng(0), shortest=False)
         return PlanCheck(plan.ok, plan.reason)
 
     def target_identifiable(self, T_base_cam: np.ndarray | None = None) -> bool:
@@ -318,9 +318,12 @@ class SimWorld:
 
     # -- motion ---------------------------------------------------------------------------------
 
-    def plan_camera(self, T_base_cam: np.ndarray) -> Plan:
-        """Plan without moving: IK, limits and collisions along the path (not the bounds)."""
-        return self.planner.plan(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=self._rng)
+    def plan_camera(self, T_base_cam: np.ndarray, *, shortest: bool = True) -> Plan:
+        """Plan without moving: IK, limits and collisions along the path (not the bounds).
+
+        ``shortest=False`` settles for any collision-free path (see :meth:`MotionPlanner.plan`).
+        """
+        return self.planner.plan(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=self._rng, shortest=shortest)
 
     def outside(self, T_base_cam: np.ndarray) -> str | None:
         """Why ``T_base_cam`` is outside :attr:`bounds` (``outside workspace: ...``), or None when inside."""
@@ -335,7 +338,7 @@ class SimWorld:
         outside = self.outside(T_base_cam)
         if outside is not None:
             return PlanCheck(False, outside)
-        plan = self.plan_camera(T_base_cam)
+        plan = self.plan_camera(T_base_cam, shortest=False)  # whether a path exists, not which
         return PlanCheck(plan.ok, plan.reason)
 
     def move_camera(self, T_base_cam: np.ndarray) -> Motion:
