@@ -136,3 +136,17 @@ def test_contacts_name_each_penetrating_pair_of_the_arm_once(world_factory):
     assert len(hits) == len(set(hits)) and "camera_housing|tin" in hits
     assert all(pair.count("|") == 1 for pair in hits)
     assert planner.contacts(world.q) == []  # home is free
+
+
+@pytest.mark.slow
+def test_a_check_settles_for_the_free_joint_line_and_spares_the_cartesian_path(world_factory, qp_solves):
+    world = world_factory("tin_upright", "panda")
+    planner = world.planner
+    T = _targets(world)["above the tin"]
+    full = planner.plan(T, q_start=world.q, rng=np.random.default_rng(1))
+    full_solves = qp_solves[0]
+    check = planner.plan(T, q_start=world.q, rng=np.random.default_rng(1), shortest=False)
+    assert full.ok and check.ok and check.reason is None
+    assert qp_solves[0] - full_solves < full_solves  # the IK of the goal, not of the path
+    assert np.array_equal(check.ik.q, full.ik.q) and np.allclose(check.q_path[-1], check.ik.q)
+    assert not any(planner.contacts(q) for q in check.q_path)
