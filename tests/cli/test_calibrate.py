@@ -347,8 +347,8 @@ def test_teach_without_a_pose_writes_nothing(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_a_pose_without_the_board_in_view_is_recorded_with_a_warning(sim_world, tmp_path, monkeypatch):
     class Blind(Guided):
-        def observe(self):
-            obs = sim_world.observe()
+        def observe(self, *, depth=False):
+            obs = sim_world.observe(depth=depth)
             return dataclasses.replace(obs, rgb=np.zeros_like(obs.rgb))
 
     path = tmp_path / "taught.toml"

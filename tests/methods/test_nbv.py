@@ -209,8 +209,8 @@ class _WithoutDepth:
     def __getattr__(self, name):
         return getattr(self._world, name)
 
-    def observe(self):
-        return dataclasses.replace(self._world.observe(), depth=None)
+    def observe(self, *, depth=False):
+        return dataclasses.replace(self._world.observe(depth=depth), depth=None)
 
 
 def test_a_world_without_depth_and_a_space_without_views_are_config_errors(far_wall):

@@ -33,8 +33,8 @@ class MujocoAxesPose(Wrapped):
     def T_base_cam(self):
         return self._world.T_base_cam @ MUJOCO_AXES
 
-    def observe(self):
-        obs = self._world.observe()
+    def observe(self, *, depth=False):
+        obs = self._world.observe(depth=depth)
         return Observation(obs.rgb, obs.depth, obs.T_base_cam @ MUJOCO_AXES, obs.intrinsics, obs.q)
 
 
@@ -59,9 +59,16 @@ class ChecksByMoving(Wrapped):
 
 
 class HalfSizeImage(Wrapped):
-    def observe(self):
-        obs = self._world.observe()
+    def observe(self, *, depth=False):
+        obs = self._world.observe(depth=depth)
         return Observation(np.ascontiguousarray(obs.rgb[::2, ::2]), None, obs.T_base_cam, obs.intrinsics, obs.q)
+
+
+class DepthUnasked(Wrapped):
+    """Renders depth at every observation, asked for or not."""
+
+    def observe(self, *, depth=False):
+        return self._world.observe(depth=True)
 
 
 class ForgetsHome(Wrapped):
@@ -81,8 +88,8 @@ class ApproachElsewhere(Wrapped):
 class NoisyCamera(Wrapped):
     """Sensor noise from a generator not seeded by the trial: two same-seed worlds differ."""
 
-    def observe(self):
-        obs = self._world.observe()
+    def observe(self, *, depth=False):
+        obs = self._world.observe(depth=depth)
         noise = np.random.default_rng().integers(0, 2, obs.rgb.shape, dtype=np.uint8)
         return Observation(obs.rgb ^ noise, obs.depth, obs.T_base_cam, obs.intrinsics, obs.q)
 
@@ -102,6 +109,7 @@ def test_simworld_passes_on_both_robots(world_factory, robot):
         (RaisesOnRefusal, "refusal", "RuntimeError"),
         (ChecksByMoving, "check without moving", "camera moved"),
         (HalfSizeImage, "observation", "(480, 640, 3) uint8"),
+        (DepthUnasked, "observation", "depth None unless asked for"),
         (ForgetsHome, "home", "after go_home()"),
         (ApproachElsewhere, "approach", "ends 50.0 mm from the home view"),
     ],

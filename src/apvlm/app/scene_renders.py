@@ -54,11 +54,11 @@ def render_scenes(out: Path, *, robot: str = "panda") -> Iterator[str]:
     rows = []
     for name in packaged_scenes():
         with make_world(load_scene(name), robot) as world:
-            home = world.observe(depth=False).rgb
+            home = world.observe().rgb
             home_px = world.target_pixels()
             overview = world.render_view(overview_pose()).rgb
             motion = world.move_camera(world.T_base_goal)
-            goal = world.observe(depth=False).rgb if motion.ok else np.zeros_like(home)
+            goal = world.observe().rgb if motion.ok else np.zeros_like(home)
             goal_px = world.target_pixels() if motion.ok else 0
             need = world.answerable_pixels
         images = {"home": home, "goal": goal, "overview": overview}

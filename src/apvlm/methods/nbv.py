@@ -283,7 +283,7 @@ def run_nbv(
     best_answer, best_confidence = "", 0.0
     final_answer, final_confidence = "", 0.0
     termination = "max_iterations"
-    obs = world.observe()
+    obs = world.observe(depth=True)
     verdicts = verdict_limit(config.max_iterations, config.budget)
     for t in range(verdicts):
         step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
@@ -333,7 +333,7 @@ def run_nbv(
             break
         if on_step is not None:
             on_step(step)
-        obs = world.observe()
+        obs = world.observe(depth=True)
     if on_step is not None:
         on_step(steps[-1])
     return conclude(

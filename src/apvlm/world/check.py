@@ -11,8 +11,9 @@ The checks, in order, each named in the error when it fails:
 - ``approach``: :meth:`~World.approach_path` returns finite (N, 3) positions that, when there
   are any, end at the home view's position, and does not move the camera.
 - ``observation``: :meth:`~World.observe` returns an :class:`Observation` whose rgb is
-  (H, W, 3) uint8 at the intrinsics' size, whose depth is ``None`` or (H, W) floating point
-  without negative values, and whose pose is rigid and equals ``world.T_base_cam``.
+  (H, W, 3) uint8 at the intrinsics' size, whose depth is ``None`` unless asked for and, when
+  asked for, ``None`` or (H, W) floating point without negative values, and whose pose is rigid
+  and equals ``world.T_base_cam``.
 - ``frames``: at home, the corners of every detected marker of the layout, projected with the
   intrinsics and ``T_base_cam``, lie within ``marker_tolerance_px`` of OpenCV's ArUco detection
   in the rgb image (at least one marker must be seen). A pose in another camera convention
@@ -142,7 +143,10 @@ def _check_approach(world: World, *, tol_m: float) -> None:
 
 def _check_observation(world: World) -> Observation:
     check = "observation"
-    obs = _call(check, "observe()", world.observe)
+    plain = _call(check, "observe()", world.observe)
+    if isinstance(plain, Observation) and plain.depth is not None:
+        raise _fail(check, "observe() must give depth None unless asked for (observe(depth=True))")
+    obs = _call(check, "observe(depth=True)", lambda: world.observe(depth=True))
     if not isinstance(obs, Observation):
         raise _fail(check, f"observe() must return an Observation, got {type(obs).__name__}")
     K = world.intrinsics

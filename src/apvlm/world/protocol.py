@@ -45,7 +45,8 @@ class Observation:
 
     Attributes:
         rgb: (H, W, 3) uint8 image.
-        depth: (H, W) float32 depth along the optical axis [m]; ``None`` when the camera has none.
+        depth: (H, W) float32 depth along the optical axis [m]; ``None`` when it was not asked
+            for (:meth:`World.observe`) or the camera has none.
         T_base_cam: (4, 4) camera pose (OpenCV axes) in the base frame: the simulator's forward
             kinematics, or a real arm's measured flange composed with the hand-eye transform.
         intrinsics: The camera's intrinsics.
@@ -127,8 +128,14 @@ class World(Protocol):
         """The camera pose now: (4, 4), OpenCV axes, base frame."""
         ...
 
-    def observe(self) -> Observation:
-        """Take an image from where the camera is now."""
+    def observe(self, *, depth: bool = False) -> Observation:
+        """Take an image from where the camera is now.
+
+        Args:
+            depth: Give the depth image as well, when the camera has one; without it the
+                observation's depth is ``None`` (only depth readers, such as NBV, ask: a
+                simulated depth image is a second render).
+        """
         ...
 
     def check_camera(self, T_base_cam: np.ndarray) -> PlanCheck:

@@ -156,7 +156,7 @@ def sim_world():
 
 @pytest.fixture(scope="package")
 def rendered(sim_world) -> Rendered:
-    observation = sim_world.observe()
+    observation = sim_world.observe(depth=True)
     assert observation.depth is not None
     rgb, depth = observation.rgb.copy(), observation.depth.copy()
     rgb.flags.writeable = depth.flags.writeable = False

@@ -79,9 +79,9 @@ class RenderedCamera:
         self.intrinsics = hardware.intrinsics
         self.captures = 0
 
-    def capture(self) -> Frame:
+    def capture(self, *, depth: bool = False) -> Frame:
         self.captures += 1
-        obs = self.hardware.observe()
+        obs = self.hardware.observe(depth=depth)
         return Frame(obs.rgb, obs.depth)
 
     def close(self) -> None:

@@ -210,7 +210,7 @@ def test_reports_the_recorded_colour_intrinsics_and_serial(camera, views):
 
 def test_frames_are_the_rgb_and_the_depth_aligned_to_it_in_metres(camera, views):
     camera_: Camera = camera
-    frame = camera_.capture()
+    frame = camera_.capture(depth=True)
     k = _stamp(frame.rgb)
     assert frame.rgb.dtype == np.uint8 and frame.rgb.shape == views.colour.rgb.shape
     np.testing.assert_array_equal(frame.rgb, _stamped(views.colour.rgb, k))
@@ -261,7 +261,7 @@ def test_colour_only_with_brown_conrady_distortion(colour_recording, views):
     try:
         assert camera.intrinsics.dist == pytest.approx(BROWN_CONRADY, rel=1e-6)
         assert camera.depth_scale is None
-        frame = camera.capture()
+        frame = camera.capture(depth=True)
         assert frame.depth is None
         np.testing.assert_array_equal(frame.rgb, _stamped(views.colour.rgb, _stamp(frame.rgb)))
     finally:

@@ -13,11 +13,14 @@ def test_renders_the_twin_at_its_configuration(sim_world, rendered):
     camera: Camera = TwinCamera(sim_world)
     assert camera.name == "twin"
     assert camera.intrinsics == sim_world.intrinsics
-    frame = camera.capture()
+    frame = camera.capture(depth=True)
     assert frame.rgb.dtype == np.uint8 and frame.rgb.shape == (480, 640, 3)
     assert frame.depth is not None and frame.depth.dtype == np.float32
     np.testing.assert_array_equal(frame.rgb, rendered.rgb)
     np.testing.assert_array_equal(frame.depth, rendered.depth)
+    colour_only = camera.capture()
+    assert colour_only.depth is None, "depth is rendered only when asked for"
+    np.testing.assert_array_equal(colour_only.rgb, rendered.rgb)
     camera.close()
 
 
@@ -28,7 +31,7 @@ def test_moving_the_twin_changes_the_image(sim_world, rendered):
     sim_world.pose_arm_for_drawing(T_moved)
     try:
         np.testing.assert_allclose(sim_world.T_base_cam[:3, 3], T_moved[:3, 3], atol=1e-3)
-        frame = camera.capture()
+        frame = camera.capture(depth=True)
         assert np.abs(frame.rgb.astype(int) - rendered.rgb).mean() > 5.0
         assert frame.depth is not None
         np.testing.assert_array_equal(frame.rgb, sim_world.observe().rgb)

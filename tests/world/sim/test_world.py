@@ -155,9 +155,10 @@ def test_unsafe_targets_are_refused_and_the_arm_does_not_move(world_factory, rob
 def test_observation_carries_depth_pose_and_intrinsics(world_factory):
     world = world_factory("tin_upright")
     world.move_camera(world.T_base_home)
-    obs = world.observe()
+    assert world.observe().depth is None, "depth is rendered only when asked for"
+    obs = world.observe(depth=True)
     assert obs.rgb.shape == (480, 640, 3) and obs.rgb.dtype == np.uint8
-    assert obs.depth.shape == (480, 640)
+    assert obs.depth is not None and obs.depth.shape == (480, 640)
     # looking straight down from 0.8 m at the bare table near the image centre
     centre_depth = obs.depth[240, 320]
     assert abs(centre_depth - 0.8) < 0.01

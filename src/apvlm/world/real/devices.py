@@ -110,8 +110,12 @@ class Camera(Protocol):
     name: str
     intrinsics: Intrinsics
 
-    def capture(self) -> Frame:
+    def capture(self, *, depth: bool = False) -> Frame:
         """A fresh frame (taken after this call, not one buffered before).
+
+        Args:
+            depth: Give the depth image as well, when the camera has one; without it the
+                frame's depth is ``None``.
 
         Raises:
             CameraError: No frame arrived in time.

@@ -580,7 +580,7 @@ class FlangeWorld(Protocol):
         """As :meth:`apvlm.world.World.move_camera`."""
         ...
 
-    def observe(self) -> Observation:
+    def observe(self, *, depth: bool = False) -> Observation:
         """As :meth:`apvlm.world.World.observe`."""
         ...
 

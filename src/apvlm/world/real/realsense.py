@@ -143,13 +143,16 @@ class RealSenseCamera:
         self._align = rs.align(rs.stream.color) if depth else None
         self._seen: tuple[int, int] = (-1, -1)  # the newest colour and depth frame numbers seen
 
-    def capture(self) -> Frame:
+    def capture(self, *, depth: bool = False) -> Frame:
         """A frame taken after this call: what the SDK delivered before it is dropped first.
 
         A frameset counts as fresh when its colour frame (and its depth frame) is newer than every
         one delivered before the call, returned or dropped: the SDK's syncer may pass a frame again
-        in the next frameset, with the other stream's next frame. The depth is aligned to the
-        colour image.
+        in the next frameset, with the other stream's next frame. The depth, when asked for and
+        streamed, is aligned to the colour image (the alignment is skipped when it is not asked).
+
+        Args:
+            depth: Give the aligned depth image as well (``None`` when depth is not streamed).
 
         Raises:
             CameraError: No fresh frame within ``timeout_s``.
@@ -161,7 +164,7 @@ class RealSenseCamera:
             ok, frames = self._pipeline.try_wait_for_frames(max(1, int(left * 1000)))
             if not ok:
                 break
-            frame = self._fresh(frames)
+            frame = self._fresh(frames, depth=depth)
             if frame is not None:
                 return frame
         raise CameraError(f"{self.name}: no frame within {self.timeout_s:g} s (unplugged, or the recording ended?)")
@@ -174,7 +177,7 @@ class RealSenseCamera:
             max(self._seen[1], depth.get_frame_number() if depth else -1),
         )
 
-    def _fresh(self, frames: Any) -> Frame | None:
+    def _fresh(self, frames: Any, *, depth: bool) -> Frame | None:
         colour = frames.get_color_frame()
         raw_depth = frames.get_depth_frame() if self._depth else None
         if not colour or (self._depth and not raw_depth):
@@ -185,16 +188,16 @@ class RealSenseCamera:
         if stale:
             return None  # one of its frames came before the call (or was returned already)
         rgb = np.asanyarray(colour.get_data()).copy()  # copies: the SDK reuses the frames' memory
-        depth = None
-        if self._align is not None:
+        metres = None
+        if depth and self._align is not None:
             aligned = self._align.process(frames).get_depth_frame()
             if not aligned:
                 return None
             z16 = np.asanyarray(aligned.get_data())
-            depth = z16.astype(np.float32) * np.float32(self.depth_scale or 0.0)
-            depth[z16 == 0] = np.nan
+            metres = z16.astype(np.float32) * np.float32(self.depth_scale or 0.0)
+            metres[z16 == 0] = np.nan
         self._seen = self._newest(frames)
-        return Frame(rgb=rgb, depth=depth)
+        return Frame(rgb=rgb, depth=metres)
 
     def close(self) -> None:
         """Stop the streams and release the device (or the recording)."""

@@ -31,9 +31,9 @@ class TwinCamera:
         self.twin = twin
         self.intrinsics = twin.intrinsics
 
-    def capture(self) -> Frame:
-        """RGB and depth rendered from the twin's wrist camera at the twin's joint configuration."""
-        observation = self.twin.observe(depth=True)
+    def capture(self, *, depth: bool = False) -> Frame:
+        """RGB (and, when asked, depth) rendered from the twin's wrist camera at the twin's joints."""
+        observation = self.twin.observe(depth=depth)
         return Frame(rgb=observation.rgb, depth=observation.depth)
 
     def close(self) -> None:

@@ -62,8 +62,8 @@ class USBCamera:
                 self._capture.release()
                 raise
 
-    def capture(self) -> Frame:
-        """The next frame after the queued ones, as RGB; no depth.
+    def capture(self, *, depth: bool = False) -> Frame:
+        """The next frame after the queued ones, as RGB; no depth (whatever ``depth`` asks).
 
         Raises:
             CameraError: No frame came (device unplugged, end of the file) or it has the wrong size.

@@ -158,10 +158,10 @@ class RealWorld:
 
     # -- sensing --------------------------------------------------------------------------------
 
-    def observe(self) -> Observation:
-        """A fresh frame, with the camera pose measured now."""
+    def observe(self, *, depth: bool = False) -> Observation:
+        """A fresh frame (with depth when asked and the camera has it), with the camera pose measured now."""
         self._measure()
-        frame = self.camera.capture()
+        frame = self.camera.capture(depth=depth)
         self._last = Observation(
             rgb=frame.rgb, depth=frame.depth, T_base_cam=self.T_base_cam, intrinsics=self.intrinsics, q=self._q.copy()
         )

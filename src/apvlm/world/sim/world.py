@@ -197,8 +197,8 @@ class SimWorld:
 
     # -- sensing --------------------------------------------------------------------------------
 
-    def observe(self, *, depth: bool = True) -> Observation:
-        """RGB (and depth) from the wrist camera at the current configuration."""
+    def observe(self, *, depth: bool = False) -> Observation:
+        """RGB (and, when asked, depth) from the wrist camera at the current configuration."""
         return Observation(
             rgb=self.renderer.rgb(self.data),
             depth=self.renderer.depth(self.data) if depth else None,
