@@ -1,6 +1,14 @@
 """Offscreen rendering of RGB, depth and segmentation from the wrist camera or from any pose.
 
 Headless (see :mod:`apvlm.world.sim`): EGL, served by llvmpipe on machines without a GPU.
+
+Every render leaves out the geoms that cannot be in view (frustum culling): a geom whose bounding
+sphere lies wholly outside the camera's view frustum (beside it, in front of its near plane or
+beyond its far plane) is not added to the scene, so its vertices are never sent to the
+rasteriser. The arm's visual meshes (about 400k vertices on the Panda) are mostly behind or
+beside the wrist camera, and llvmpipe's cost grows with the vertices it transforms. The images
+are pixel for pixel those of the full scene: the scene has no shadows and no reflections (see
+:mod:`apvlm.world.sim.builder`), so a geom outside the frustum contributes to no pixel.
 """
 
 from __future__ import annotations
@@ -13,6 +21,12 @@ from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.world.sim.builder import FREE_CAMERA, WRIST_CAMERA
 
 __all__ = ["SceneRenderer"]
+
+_CULLED_GROUP = mujoco.mjNGROUP - 1
+"""The geom group a culled geom is moved to while the scene is built (the renderer hides it)."""
+
+_MARGIN_M = 1e-3
+"""Slack [m] added to every bounding sphere: a geom is left out only when clearly out of view."""
 
 
 class SceneRenderer:
@@ -30,6 +44,16 @@ class SceneRenderer:
         self._free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, FREE_CAMERA)
         self._wrist = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
         self._geom_body = model.geom_bodyid.copy()
+        self._option = mujoco.MjvOption()
+        self._option.geomgroup[_CULLED_GROUP] = 0
+        self._cameras = {}
+        for cam in (self._free, self._wrist):
+            camera = self._cameras[cam] = mujoco.MjvCamera()
+            camera.type, camera.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, cam
+        # a bounding sphere per geom; planes (rbound 0: unbounded) and geoms already in the
+        # hidden group are never moved
+        self._radius = np.where(model.geom_rbound > 0, model.geom_rbound + _MARGIN_M, np.inf)
+        self._cullable = model.geom_group != _CULLED_GROUP
 
     def close(self) -> None:
         self._renderer.close()
@@ -40,22 +64,60 @@ class SceneRenderer:
         self.model.cam_quat[self._free] = matrix_to_quat(opencv_to_mujoco(T_base_cam[:3, :3]))
         mujoco.mj_camlight(self.model, data)
 
-    def _camera(self, data: mujoco.MjData, T_base_cam: np.ndarray | None) -> int:
+    def _update_scene(self, data: mujoco.MjData, T_base_cam: np.ndarray | None) -> None:
+        """Build the scene from the wrist camera, or from ``T_base_cam``, without the geoms out of view."""
         if T_base_cam is None:
-            return self._wrist
-        self.place_free_camera(data, T_base_cam)
-        return self._free
+            camera = self._cameras[self._wrist]
+        else:
+            self.place_free_camera(data, T_base_cam)
+            camera = self._cameras[self._free]
+        scene = self._renderer.scene
+        mujoco.mjv_updateCamera(self.model, data, camera, scene)
+        # a mono render projects with the average of the scene's two (stereo eye) cameras
+        view = mujoco.mjv_averageCamera(scene.camera[0], scene.camera[1])
+        out = self._outside_view(data, view) & self._cullable
+        groups = self.model.geom_group
+        kept = groups[out].copy()
+        groups[out] = _CULLED_GROUP
+        try:
+            self._renderer.update_scene(data, camera=camera, scene_option=self._option)
+        finally:
+            groups[out] = kept
+
+    def _outside_view(self, data: mujoco.MjData, view: mujoco.MjvGLCamera) -> np.ndarray:
+        """(ngeom,) whether each geom's bounding sphere lies wholly outside the view frustum.
+
+        The frustum is the one :func:`mujoco.mjr_render` projects with: through the near plane's
+        window ``[center - w, center + w] x [bottom, top]`` at ``near``, out to ``far``, with the
+        half width ``w`` from the viewport's aspect unless the camera sets it.
+        """
+        forward, up = np.asarray(view.forward, dtype=float), np.asarray(view.up, dtype=float)
+        rel = data.geom_xpos - np.asarray(view.pos, dtype=float)
+        x, y, z = rel @ np.cross(forward, up), rel @ up, rel @ forward
+        near, far = float(view.frustum_near), float(view.frustum_far)
+        bottom, top, center = float(view.frustum_bottom), float(view.frustum_top), float(view.frustum_center)
+        half = float(view.frustum_width) or 0.5 * (top - bottom) * self.width / self.height
+        left, right = center - half, center + half
+        r = self._radius
+        return (
+            (z + r < near)
+            | (z - r > far)
+            | ((near * x - right * z) > r * np.hypot(near, right))
+            | ((left * z - near * x) > r * np.hypot(near, left))
+            | ((near * y - top * z) > r * np.hypot(near, top))
+            | ((bottom * z - near * y) > r * np.hypot(near, bottom))
+        )
 
     def rgb(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image from the wrist camera, or from ``T_base_cam`` when given."""
-        self._renderer.update_scene(data, camera=self._camera(data, T_base_cam))
+        self._update_scene(data, T_base_cam)
         return self._renderer.render().copy()
 
     def depth(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W) float32 depth along the optical axis [m]."""
         self._renderer.enable_depth_rendering()
         try:
-            self._renderer.update_scene(data, camera=self._camera(data, T_base_cam))
+            self._update_scene(data, T_base_cam)
             return self._renderer.render().astype(np.float32)
         finally:
             self._renderer.disable_depth_rendering()
@@ -64,7 +126,7 @@ class SceneRenderer:
         """(H, W) int32 id of the body seen at each pixel (-1 for background)."""
         self._renderer.enable_segmentation_rendering()
         try:
-            self._renderer.update_scene(data, camera=self._camera(data, T_base_cam))
+            self._update_scene(data, T_base_cam)
             seg = self._renderer.render()
         finally:
             self._renderer.disable_segmentation_rendering()
