@@ -3,7 +3,7 @@
 Headless (see :mod:`apvlm.world.sim`): EGL, served by llvmpipe on machines without a GPU.
 
 Every render leaves out the geoms that cannot be in view (frustum culling): a geom whose bounding
-sphere lies wholly outside the camera's view frustum (beside it, in front of its near plane or
+box lies wholly outside the camera's view frustum (beside it, in front of its near plane or
 beyond its far plane) is not added to the scene, so its vertices are never sent to the
 rasteriser. The arm's visual meshes (about 400k vertices on the Panda) are mostly behind or
 beside the wrist camera, and llvmpipe's cost grows with the vertices it transforms. The images
@@ -26,7 +26,7 @@ _CULLED_GROUP = mujoco.mjNGROUP - 1
 """The geom group a culled geom is moved to while the scene is built (the renderer hides it)."""
 
 _MARGIN_M = 1e-3
-"""Slack [m] added to every bounding sphere: a geom is left out only when clearly out of view."""
+"""Slack [m]: a geom is left out only when its bounding box is this far outside the view, or more."""
 
 
 class SceneRenderer:
@@ -50,9 +50,12 @@ class SceneRenderer:
         for cam in (self._free, self._wrist):
             camera = self._cameras[cam] = mujoco.MjvCamera()
             camera.type, camera.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, cam
-        # a bounding sphere per geom; planes (rbound 0: unbounded) and geoms already in the
-        # hidden group are never moved
-        self._radius = np.where(model.geom_rbound > 0, model.geom_rbound + _MARGIN_M, np.inf)
+        # the 8 corners of each geom's bounding box (its frame); planes (rbound 0: unbounded) and
+        # geoms already in the hidden group are never moved
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+        aabb = model.geom_aabb.reshape(-1, 2, 3)
+        self._corners = aabb[:, None, 0, :] + signs[None] * aabb[:, None, 1, :]  # (ngeom, 8, 3)
+        self._bounded = model.geom_rbound > 0
         self._cullable = model.geom_group != _CULLED_GROUP
 
     def close(self) -> None:
@@ -85,28 +88,32 @@ class SceneRenderer:
             groups[out] = kept
 
     def _outside_view(self, data: mujoco.MjData, view: mujoco.MjvGLCamera) -> np.ndarray:
-        """(ngeom,) whether each geom's bounding sphere lies wholly outside the view frustum.
+        """(ngeom,) whether each geom's bounding box lies wholly outside the view frustum.
 
-        The frustum is the one :func:`mujoco.mjr_render` projects with: through the near plane's
-        window ``[center - w, center + w] x [bottom, top]`` at ``near``, out to ``far``, with the
-        half width ``w`` from the viewport's aspect unless the camera sets it.
+        A box is outside when all its corners lie beyond one of the frustum's six planes (by
+        more than a millimetre). The frustum is the one :func:`mujoco.mjr_render` projects with:
+        through the near plane's window ``[center - w, center + w] x [bottom, top]`` at
+        ``near``, out to ``far``, with the half width ``w`` from the viewport's aspect unless the
+        camera sets it.
         """
         forward, up = np.asarray(view.forward, dtype=float), np.asarray(view.up, dtype=float)
-        rel = data.geom_xpos - np.asarray(view.pos, dtype=float)
-        x, y, z = rel @ np.cross(forward, up), rel @ up, rel @ forward
+        axes = np.stack([np.cross(forward, up), up, forward])  # camera x (right), y (up), z (ahead)
+        xmat = data.geom_xmat.reshape(-1, 3, 3)
+        world = data.geom_xpos[:, None, :] + np.einsum("gij,gkj->gki", xmat, self._corners)
+        x, y, z = np.moveaxis((world - np.asarray(view.pos, dtype=float)) @ axes.T, -1, 0)  # (ngeom, 8) each
         near, far = float(view.frustum_near), float(view.frustum_far)
         bottom, top, center = float(view.frustum_bottom), float(view.frustum_top), float(view.frustum_center)
         half = float(view.frustum_width) or 0.5 * (top - bottom) * self.width / self.height
         left, right = center - half, center + half
-        r = self._radius
-        return (
-            (z + r < near)
-            | (z - r > far)
-            | ((near * x - right * z) > r * np.hypot(near, right))
-            | ((left * z - near * x) > r * np.hypot(near, left))
-            | ((near * y - top * z) > r * np.hypot(near, top))
-            | ((bottom * z - near * y) > r * np.hypot(near, bottom))
+        beyond = (  # signed distance of each corner beyond each plane [m], positive outside
+            near - z,
+            z - far,
+            (near * x - right * z) / np.hypot(near, right),
+            (left * z - near * x) / np.hypot(near, left),
+            (near * y - top * z) / np.hypot(near, top),
+            (bottom * z - near * y) / np.hypot(near, bottom),
         )
+        return np.any([d.min(axis=1) > _MARGIN_M for d in beyond], axis=0) & self._bounded
 
     def rgb(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image from the wrist camera, or from ``T_base_cam`` when given."""
