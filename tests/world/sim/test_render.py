@@ -57,7 +57,9 @@ def test_culled_renders_equal_the_full_scene_pixel_for_pixel(world_factory, robo
                 left_out.append(full.model.ngeom - ours._renderer.scene.ngeom)
                 camera = ours._wrist if T_base_cam is None else ours._free  # placed by ours.rgb
                 np.testing.assert_array_equal(rgb, _full_scene(full, world, camera, "rgb"))
-                np.testing.assert_array_equal(ours.depth(world.data, T_base_cam), _full_scene(full, world, camera, "depth"))
+                np.testing.assert_array_equal(
+                    ours.depth(world.data, T_base_cam), _full_scene(full, world, camera, "depth")
+                )
                 np.testing.assert_array_equal(
                     ours.body_ids(world.data, T_base_cam), _full_scene(full, world, camera, "segmentation")
                 )
