@@ -10,6 +10,7 @@ arbitrary poses (fixed baseline views, the oracle's look-ahead).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,10 +23,19 @@ from apvlm.core.geometry import euler_xyz_to_matrix, make_transform, matrix_to_q
 from apvlm.core.scene_rules import TABLE_X, TABLE_Y
 from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.perception.marker_layout import MarkerLayout, card_size, marker_image
-from apvlm.world.sim.placement import Placement
+from apvlm.world.sim.placement import PlacedObject, Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
 
-__all__ = ["BuiltModel", "build_model", "TABLE", "TableTop", "WRIST_CAMERA", "FREE_CAMERA", "WRIST_SITE"]
+__all__ = [
+    "BuiltModel",
+    "build_model",
+    "place_objects",
+    "TABLE",
+    "TableTop",
+    "WRIST_CAMERA",
+    "FREE_CAMERA",
+    "WRIST_SITE",
+]
 
 WRIST_CAMERA = "wrist_cam"
 WRIST_SITE = "wrist_cam_cv"
@@ -74,6 +84,8 @@ class BuiltModel:
         robot_bodies: Body ids of the arm (including the camera housing's body).
         qpos_ids: qpos addresses of the arm joints, in :attr:`RobotSpec.joints` order.
         fixed_qpos: qpos address -> value for the joints held still.
+        user_statistics: The ``model.stat`` fields the robot's MJCF sets (``<statistic>``), which
+            the compiler keeps as given rather than derive from the positions.
     """
 
     model: mujoco.MjModel
@@ -81,6 +93,7 @@ class BuiltModel:
     robot_bodies: frozenset[int]
     qpos_ids: np.ndarray
     fixed_qpos: dict[int, float]
+    user_statistics: frozenset[str] = frozenset()
 
 
 def _flange_in_body(spec: mujoco.MjSpec, robot: RobotSpec) -> np.ndarray:
@@ -137,14 +150,15 @@ def _add_markers(spec: mujoco.MjSpec, layout: MarkerLayout) -> None:
         )
 
 
+def _object_frame(placed: PlacedObject) -> dict[str, np.ndarray]:
+    """The ``pos`` and ``quat`` of an object's body, as the spec is given them."""
+    return {"pos": placed.T_base_obj[:3, 3], "quat": matrix_to_quat(placed.T_base_obj[:3, :3])}
+
+
 def _add_objects(spec: mujoco.MjSpec, placement: Placement) -> None:
     for placed in placement.objects:
         shape = placed.shape
-        body = spec.worldbody.add_body(
-            name=OBJECT_PREFIX + placed.spec.name,
-            pos=placed.T_base_obj[:3, 3],
-            quat=matrix_to_quat(placed.T_base_obj[:3, :3]),
-        )
+        body = spec.worldbody.add_body(name=OBJECT_PREFIX + placed.spec.name, **_object_frame(placed))
         rgba = placed.spec.rgba or shape.rgba
         material = spec.add_material(name=f"mat_{placed.spec.name}", specular=shape.specular, shininess=0.5)
         for k, part in enumerate(shape.parts):
@@ -243,6 +257,8 @@ def build_model(
     for body in (robot.base_body, *robot.table_bodies):
         spec.add_exclude(bodyname1="world", bodyname2=body)
     model = spec.compile()
+    stat = spec.stat
+    given = {"extent": stat.extent, "meansize": stat.meansize, "center": stat.center[0]}  # NaN: not given
 
     object_bodies = {
         p.spec.name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_PREFIX + p.spec.name)
@@ -252,7 +268,89 @@ def build_model(
     robot_bodies = frozenset(b for b in range(model.nbody) if b == base_id or _is_descendant(model, b, base_id))
     qpos_ids = np.array([model.jnt_qposadr[model.joint(j).id] for j in robot.joints])
     fixed = {int(model.jnt_qposadr[model.joint(j).id]): v for j, v in robot.fixed_qpos.items()}
-    return BuiltModel(model, object_bodies, robot_bodies, qpos_ids, fixed)
+    user_statistics = frozenset(name for name, value in given.items() if not np.isnan(value))
+    return BuiltModel(model, object_bodies, robot_bodies, qpos_ids, fixed, user_statistics)
+
+
+def place_objects(built: BuiltModel, placement: Placement) -> None:
+    """Move the objects of ``built`` to ``placement``: the model becomes what :func:`build_model`
+    compiles for ``placement``, array for array, without compiling it again.
+
+    ``built`` must come from :func:`build_model` with the same robot, camera, markers and objects
+    (the same scene, placed for any trial). The objects are static bodies, so their poses only
+    set their bodies' frames (as the compiler reads the spec's ``pos`` and ``quat``, normalised),
+    the constants MuJoCo derives at the initial configuration (``mj_setConst``: the cameras' and
+    lights' reference positions...) and the statistics the compiler derives from where things
+    are (:func:`_set_statistics`), whose extent scales the renderer's clipping planes.
+    """
+    model = built.model
+    bodies = [built.object_bodies[placed.spec.name] for placed in placement.objects]
+    frames = mujoco.MjSpec()  # the compiler's own reading of the poses (its normalisation of quat)
+    for placed in placement.objects:
+        frames.worldbody.add_body(**_object_frame(placed))
+    compiled = frames.compile()
+    model.body_pos[bodies] = compiled.body_pos[1:]
+    model.body_quat[bodies] = compiled.body_quat[1:]
+    data = mujoco.MjData(model)
+    mujoco.mj_setConst(model, data)
+    _set_statistics(model, data, keep=built.user_statistics)
+
+
+def _set_statistics(model: mujoco.MjModel, data: mujoco.MjData, *, keep: frozenset[str]) -> None:
+    """Set ``model.stat``'s center, extent and mean size as the compiler derives them at the
+    initial configuration (MuJoCo's ``setStat``, which ``mj_setConst`` does not run), but those in
+    ``keep``: the box around the bodies, joints, sites and geoms (a plane or height field counts
+    a tenth of its size). Mean mass and inertia do not depend on where the static bodies are."""
+    data.qpos[:] = model.qpos0
+    mujoco.mj_kinematics(model, data)
+    rbound = model.geom_rbound.copy()
+    for g in np.flatnonzero(rbound <= 0):
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE:
+            width = max(model.geom_size[g, 0], model.geom_size[g, 1])
+            rbound[g] = width * 0.1 if model.geom_size[g, 0] or model.geom_size[g, 1] else 0.01
+        elif model.geom_type[g] == mujoco.mjtGeom.mjGEOM_HFIELD:
+            rbound[g] = max(model.hfield_size[model.geom_dataid[g]]) * 0.1
+    low = np.full(3, 1e10)
+    high = np.full(3, -1e10)
+    for points in (data.xpos[1:], data.xipos[1:], data.xanchor, data.site_xpos):
+        if len(points):
+            low, high = np.minimum(low, points.min(axis=0)), np.maximum(high, points.max(axis=0))
+    low = np.minimum(low, (data.geom_xpos - rbound[:, None]).min(axis=0))
+    high = np.maximum(high, (data.geom_xpos + rbound[:, None]).max(axis=0))
+    meansize = _mean_body_size(model, data)  # the extent's floor even where the MJCF sets the mean size
+    if "center" not in keep:
+        model.stat.center[:] = (low + high) * 0.5
+    if "meansize" not in keep:
+        model.stat.meansize = meansize
+    if "extent" not in keep:  # the table and the floor make the box more than a point
+        model.stat.extent = max(max(1e-5, float(np.max(high - low))), 2 * meansize)
+
+
+def _dist3(a: np.ndarray, b: np.ndarray) -> float:
+    """``mju_dist3``: the distance of two points, summed in MuJoCo's order."""
+    d = [float(a[i]) - float(b[i]) for i in range(3)]
+    return math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+
+
+def _mean_body_size(model: mujoco.MjModel, data: mujoco.MjData) -> float:
+    """MuJoCo's mean body size: per body the largest distance from its centre of mass to a joint
+    of it or of a child, or to the far side of one of its geoms (at least 1e-5), averaged over
+    the bodies but the world, in MuJoCo's order of operations."""
+    size = [0.0] * model.nbody
+    for j in range(model.njnt):
+        body = int(model.jnt_bodyid[j])
+        for b in (body, int(model.body_parentid[body])):
+            size[b] = max(size[b], _dist3(data.xipos[b], data.xanchor[j]))
+    size[0] = 0.0
+    for b in range(1, model.nbody):
+        first = int(model.body_geomadr[b])
+        for g in range(first, first + int(model.body_geomnum[b])):
+            if model.geom_rbound[g] > 0:
+                size[b] = max(size[b], float(model.geom_rbound[g]) + _dist3(data.xipos[b], data.geom_xpos[g]))
+    mean = 0.0
+    for b in range(1, model.nbody):
+        mean += max(size[b], 1e-5) / (model.nbody - 1)
+    return mean
 
 
 def _is_descendant(model: mujoco.MjModel, body: int, ancestor: int) -> bool:

@@ -31,6 +31,7 @@ from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop, build_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan
 from apvlm.world.sim.placement import Placement, place_scene
+from apvlm.world.sim.pool import POOL, Pooled, model_kind
 from apvlm.world.sim.render import SceneRenderer
 from apvlm.world.sim.robots import CameraConfig, robot_spec, with_mount
 
@@ -80,31 +81,35 @@ class SimWorld:
         self.bounds = bounds
         self.intrinsics = Intrinsics.from_fovy(width=camera.width, height=camera.height, fovy_deg=camera.fovy_deg)
         self._rng = np.random.default_rng(0 if seed is None else seed)  # IK restarts, repeatable
+        self._robot_mjcf = robot_mjcf
         self.placement: Placement = place_scene(scene, np.random.default_rng(seed) if seed is not None else None)
-        self.built: BuiltModel = build_model(
-            resolve_model(self.robot.model or robot, mjcf=robot_mjcf),
-            self.robot,
-            self.placement,
-            camera=self.camera,
-            markers=self.markers,
-        )
+        mjcf = resolve_model(self.robot.model or robot, mjcf=robot_mjcf)
+        self._kind = model_kind(scene, self.robot, mjcf, camera=self.camera, markers=self.markers)
+        pooled = POOL.take(self._kind)
+        if pooled is None:
+            built = build_model(mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers)
+            pooled = Pooled(built, SceneRenderer(built.model, width=camera.width, height=camera.height))
+        else:
+            pooled.place(self.placement)
+        self._pooled: Pooled | None = pooled
+        self.built: BuiltModel = pooled.built
         self.model = self.built.model
         self.data = mujoco.MjData(self.model)
         self.planner = MotionPlanner(self.built)
-        self.renderer = SceneRenderer(self.model, width=camera.width, height=camera.height)
-        self._lookahead: dict[int, SceneRenderer] = {}  # by downscale, built on first use
+        self.renderer = pooled.renderer
+        self._lookahead = pooled.lookahead  # by downscale, built on first use
         self.T_base_home = home_pose(home_position)
         self.q_ready = self.planner.home_q.copy()  # the model's first keyframe (Menagerie's "home")
         self._approach: np.ndarray | None = None
         home = self.planner.solve(self.T_base_home, q_start=self.planner.home_q, rng=self._rng)
         if not home.ok:
+            self.close()
             raise ConfigError(
                 f"the home view {home_position} is not reachable by {robot} ({home.reason}); "
                 "check the camera mount and the home position"
             )
         self.planner.home_q = home.q
         self._set_q(home.q)
-        self._robot_mjcf = robot_mjcf
 
     # -- state ----------------------------------------------------------------------------------
 
@@ -184,10 +189,11 @@ class SimWorld:
         return h.hexdigest()[:16]
 
     def close(self) -> None:
-        self.renderer.close()
-        for renderer in self._lookahead.values():
-            renderer.close()
-        self._lookahead.clear()
+        """Hand the model and the renderers to the process's pool (:mod:`~apvlm.world.sim.pool`),
+        for the next world of this scene; the world is not to be used after."""
+        if self._pooled is not None:
+            POOL.give_back(self._kind, self._pooled)
+            self._pooled = None
 
     def __enter__(self) -> SimWorld:
         return self

@@ -1,0 +1,140 @@
+"""Compiled models and their renderers, kept by a process for the next world of the same scene.
+
+A world's model is compiled from the robot's MJCF, the table, the markers, the wrist camera and
+the scene's objects (:func:`~apvlm.world.sim.builder.build_model`, 0.1-0.5 s), and each of its
+renderers is a GL context (0.13-0.15 s to make, more on a busy machine, and llvmpipe compiles its
+shaders at a context's first frames). Two worlds of the same scene, robot, robot model, camera and
+markers differ only in where the trial's jitter puts the objects, which are static bodies. So a
+closed world hands its model and renderers to :data:`POOL`, and the next world of that kind in the
+process takes them and moves the objects (:func:`~apvlm.world.sim.builder.place_objects`): the
+model is then, array for array, what a fresh compile of its placement gives, and renders and
+plans as one would.
+
+A world holds what it took until it is closed; a world of the same kind built meanwhile
+compiles its own, and the pool keeps one set per kind, for the :data:`POOL_SIZE` kinds returned
+last.
+"""
+
+from __future__ import annotations
+
+import atexit
+import hashlib
+import os
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from apvlm.core.scene import Scene
+from apvlm.perception.marker_layout import MarkerLayout
+from apvlm.world.sim.builder import BuiltModel, place_objects
+from apvlm.world.sim.placement import Placement
+from apvlm.world.sim.render import SceneRenderer
+from apvlm.world.sim.robots import CameraConfig, RobotSpec
+
+__all__ = ["POOL", "POOL_SIZE", "ModelPool", "Pooled", "model_kind"]
+
+POOL_SIZE = 3
+"""Kinds of world (scene, robot, ...) whose model and renderers a process keeps: a sweep's
+workers meet the scenes one after another, so a few cover the jobs in flight."""
+
+
+def model_kind(scene: Scene, robot: RobotSpec, robot_mjcf: Path, *, camera: CameraConfig, markers: MarkerLayout) -> str:
+    """Names everything a world's model is compiled from but the trial's jitter: the scene file,
+    the robot and its MJCF file (path, size and modification time), the camera and the markers
+    (their poses included)."""
+    h = hashlib.sha256()
+    stat = os.stat(robot_mjcf)
+    parts = (
+        scene.model_dump_json(),
+        repr(robot),
+        f"{Path(robot_mjcf).resolve()}|{stat.st_size}|{stat.st_mtime_ns}",
+        repr(camera),
+        repr(markers),
+    )
+    for part in parts:
+        h.update(part.encode() + b"\0")
+    for marker in markers.markers:
+        h.update(np.ascontiguousarray(marker.T_base_marker, dtype=float).tobytes())
+    return h.hexdigest()
+
+
+@dataclass
+class Pooled:
+    """A compiled model and the renderers made for it, lent to one world at a time.
+
+    Attributes:
+        built: The compiled model and its indices.
+        renderer: The wrist camera's renderer (full resolution).
+        lookahead: Lower-resolution renderers by downscale, made when a world first needs one.
+    """
+
+    built: BuiltModel
+    renderer: SceneRenderer
+    lookahead: dict[int, SceneRenderer] = field(default_factory=dict)
+    _cameras: tuple[np.ndarray, np.ndarray] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        # as compiled: renders from a free pose move the free camera in the model
+        self._cameras = (self.built.model.cam_pos.copy(), self.built.model.cam_quat.copy())
+
+    def place(self, placement: Placement) -> None:
+        """Make the model what :func:`~apvlm.world.sim.builder.build_model` compiles for
+        ``placement``: the cameras as compiled, the objects moved."""
+        model = self.built.model
+        model.cam_pos[:], model.cam_quat[:] = self._cameras
+        place_objects(self.built, placement)
+
+    def close(self) -> None:
+        """Release the renderers' GL contexts."""
+        self.renderer.close()
+        for renderer in self.lookahead.values():
+            renderer.close()
+        self.lookahead.clear()
+
+
+class ModelPool:
+    """A process's idle :class:`Pooled` sets, one per kind (:func:`model_kind`), thread-safe.
+
+    Args:
+        size: Kinds kept; returning one more closes the least recently returned.
+    """
+
+    def __init__(self, size: int = POOL_SIZE) -> None:
+        self.size = size
+        self._idle: OrderedDict[str, Pooled] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def take(self, kind: str) -> Pooled | None:
+        """The idle set of ``kind``, now the caller's; None when there is none."""
+        with self._lock:
+            return self._idle.pop(kind, None)
+
+    def give_back(self, kind: str, pooled: Pooled) -> None:
+        """Keep ``pooled`` for the next world of ``kind`` (closed instead when one is kept already)."""
+        closing = []
+        with self._lock:
+            if kind in self._idle:
+                closing.append(pooled)
+            else:
+                self._idle[kind] = pooled
+                while len(self._idle) > self.size:
+                    closing.append(self._idle.popitem(last=False)[1])
+        for unused in closing:
+            unused.close()
+
+    def clear(self) -> None:
+        """Close every idle set."""
+        with self._lock:
+            idle = list(self._idle.values())
+            self._idle.clear()
+        for pooled in idle:
+            pooled.close()
+
+
+POOL = ModelPool()
+"""The process's pool (:class:`~apvlm.world.sim.world.SimWorld` takes from it and gives back to it)."""
+
+atexit.register(POOL.clear)  # GL contexts closed while the EGL display is still there
