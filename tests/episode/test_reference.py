@@ -1,3 +1,5 @@
+import dataclasses
+from collections import OrderedDict
 from types import SimpleNamespace
 
 import numpy as np
@@ -6,8 +8,9 @@ import pytest
 from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import make_transform
 from apvlm.core.scene import load_scene
+from apvlm.episode import reference
 from apvlm.episode.actions import action_space, candidate_actions, make_grid
-from apvlm.episode.reference import CANDIDATE_SPACE, REFERENCES, best_view, reference_kind
+from apvlm.episode.reference import CANDIDATE_SPACE, REFERENCES, best_view, reference_kind, shared_references
 from apvlm.perception.camera import Intrinsics, project_points
 from apvlm.perception.marker_layout import default_layout
 from apvlm.world.ground_truth import ObjectPose
@@ -119,6 +122,36 @@ def test_a_trial_is_derived_once_per_process_and_looked_up_after():
     other = _Truth(lambda T: 0, lambda T: True, key="another-trial")
     other._pixels = lambda T: 5000
     assert best_view(other.world, other) is not None and other.renders[8] > 0
+
+
+def test_processes_sharing_a_folder_derive_a_trial_once(tmp_path, monkeypatch):
+    def in_a_new_process(key, shows_target):
+        monkeypatch.setattr(reference, "_CACHE", OrderedDict())  # nothing in the process's own cache
+        truth = _Truth(lambda T: 0, lambda T: True, key=key)
+        truth._pixels = _closeness(truth) if shows_target else (lambda T: 0)
+        with shared_references(tmp_path / "refs"):
+            return best_view(truth.world, truth), truth
+
+    first, _ = in_a_new_process("shared-trial", True)
+    again, truth = in_a_new_process("shared-trial", True)
+    assert truth.renders == {1: 0, 8: 0} and truth.checked == []  # read, not derived
+    assert first is not None and again is not None and np.array_equal(again.T_base_cam, first.T_base_cam)
+    assert dataclasses.replace(again, T_base_cam=None, seconds=0) == dataclasses.replace(
+        first, T_base_cam=None, seconds=0
+    )
+    assert in_a_new_process("shared-no-view", False)[0] is None
+    none_again, truth = in_a_new_process("shared-no-view", False)
+    assert none_again is None and truth.renders == {1: 0, 8: 0}  # "no view" is shared too
+
+
+def test_a_folder_that_cannot_be_shared_through_only_stops_the_sharing(tmp_path, monkeypatch):
+    monkeypatch.setattr(reference, "_CACHE", OrderedDict())
+    (tmp_path / "refs").write_text("a file where the folder would be")
+    truth = _Truth(lambda T: 0, lambda T: True, key="unshared-trial")
+    truth._pixels = _closeness(truth)
+    with shared_references(tmp_path / "refs"):
+        view = best_view(truth.world, truth)
+    assert view is not None and view.action == "(2; 2; 1)"
 
 
 def test_every_rotating_space_can_take_every_candidate_exactly():

@@ -9,6 +9,10 @@ folder holds (an episode written but killed before its line, or any other file),
 killed while being written leaves only a hidden ``.KEY.partial-*`` sibling, removed when the job
 is written again.
 
+The workers share the trials' reference views (:func:`~apvlm.episode.reference.shared_references`)
+through ``<out>/.references/``, which lasts one run of the sweep, so that each trial's is derived
+once whichever workers run its methods.
+
 A job that raises (a bug, a missing key discovered late) or whose worker dies does not stop the
 others: it is logged to ``<out>/errors.jsonl``, left out of the results, and tried again by the
 next rerun. One sweep at a time may run on a folder (a lock file says so).
@@ -36,6 +40,7 @@ import multiprocessing
 import multiprocessing.connection
 import os
 import re
+import shutil
 import signal
 import socket
 import sys
@@ -53,6 +58,7 @@ from apvlm.app.jobs import Job
 from apvlm.core.errors import ConfigError
 from apvlm.core.files import append_line
 from apvlm.episode.limits import VLM_UNAVAILABLE, EpisodeLimits
+from apvlm.episode.reference import shared_references
 from apvlm.methods.registry import REGISTRY, Registry
 from apvlm.records.results import RESULTS_FILE, ResultsFile, ResultsLine
 from apvlm.vlm.errors import PreflightError
@@ -66,6 +72,10 @@ __all__ = [
     "run_job",
     "run_sweep",
 ]
+
+
+REFERENCES_FOLDER = ".references"
+"""Where a sweep's workers share the trials' reference views, in the sweep folder, for one run."""
 
 
 def run_job(
@@ -93,7 +103,8 @@ def run_job(
         client_options=tuple(sorted((client_options or {}).items())),
         limits=limits,
     )
-    record = run_one(options, registry=registry).record  # the record as written: no second read of episode.json
+    with shared_references(Path(out) / REFERENCES_FOLDER):
+        record = run_one(options, registry=registry).record  # the record as written: no second read of episode.json
     return ResultsLine.from_record(
         record, key=job.key, method=job.method, job=job.as_dict(), episode_dir=f"episodes/{job.key}"
     )
@@ -438,6 +449,7 @@ def run_sweep(
     except BlockingIOError:
         lock.close()
         raise ConfigError(f"another apvlm eval is running on {out}; wait for it or use another --out") from None
+    shutil.rmtree(out / REFERENCES_FOLDER, ignore_errors=True)  # a killed run's, perhaps by other code
     try:
         return _run_locked(
             jobs,
@@ -453,6 +465,7 @@ def run_sweep(
             log=log,
         )
     finally:
+        shutil.rmtree(out / REFERENCES_FOLDER, ignore_errors=True)
         lock.close()
 
 

@@ -39,18 +39,24 @@ too (``pe_goal``, ``oe_deg_goal``, ``oracle_hit_goal``), and a report chooses wh
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import fcntl
 import functools
+import hashlib
 import heapq
+import json
 import time
 from collections import OrderedDict
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Literal, get_args
+from pathlib import Path
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 from apvlm.core.errors import ConfigError
+from apvlm.core.files import write_atomic
 from apvlm.episode.actions import Action, action_space, candidate_actions, make_grid
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import World
@@ -62,6 +68,7 @@ __all__ = [
     "reference_kind",
     "ReferenceView",
     "best_view",
+    "shared_references",
 ]
 
 Reference = Literal["best-view", "goal"]
@@ -98,7 +105,7 @@ class ReferenceView:
         coarse_renders, full_renders, checks: Renders at 1/8 and at full resolution, and
             reachability checks, spent finding it.
         seconds: Wall time this episode spent on it [s]: finding it, or looking it up in the
-            process's cache of recent trials.
+            process's cache of recent trials or in the folder a sweep shares them through.
     """
 
     T_base_cam: np.ndarray = field(repr=False)
@@ -165,6 +172,22 @@ def _coarse_stream(
 
 
 _CACHE: OrderedDict[str, ReferenceView | None] = OrderedDict()
+_SHARED: list[Path] = []  # the folder references are shared through, while shared_references holds
+
+
+@contextlib.contextmanager
+def shared_references(folder: str | Path) -> Iterator[None]:
+    """Within the block, :func:`best_view` shares the references it caches through ``folder``
+    with every process that does the same: one JSON file per trial, derived by the first process
+    that needs it while the others wait for it (a lock file each). A sweep's workers run their
+    episodes in it, on a folder of the sweep's own that no other code writes. A folder that cannot
+    be used only stops the sharing: each process then derives what it needs.
+    """
+    _SHARED.append(Path(folder))
+    try:
+        yield
+    finally:
+        _SHARED.pop()
 
 
 @functools.lru_cache(maxsize=4)
@@ -213,14 +236,42 @@ def best_view(world: World, truth: GroundTruth, *, cache: bool = True) -> Refere
     if key in _CACHE:
         _CACHE.move_to_end(key)
         found = _CACHE[key]
-        if found is None:
-            return None
-        return dataclasses.replace(found, T_base_cam=found.T_base_cam.copy(), seconds=time.perf_counter() - start)
-    derived = _derive(world, truth)
-    _CACHE[key] = derived
-    while len(_CACHE) > CACHE_SIZE:
-        _CACHE.popitem(last=False)
-    return derived
+    else:
+        found = _CACHE[key] = _shared(key, world, truth) if _SHARED else _derive(world, truth)
+        while len(_CACHE) > CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    if found is None:
+        return None
+    return dataclasses.replace(found, T_base_cam=found.T_base_cam.copy(), seconds=time.perf_counter() - start)
+
+
+def _shared(key: str, world: World, truth: GroundTruth) -> ReferenceView | None:
+    """The reference of ``key`` from the shared folder, derived and stored there by the first
+    process to need it."""
+    path = _SHARED[-1] / f"{hashlib.sha256(key.encode()).hexdigest()[:32]}.json"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        lock = open(path.with_suffix(".lock"), "a")  # noqa: SIM115 - held while deriving
+    except OSError:
+        return _derive(world, truth)
+    with lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes, or its process dies
+        except OSError:
+            return _derive(world, truth)
+        with contextlib.suppress(OSError, ValueError, KeyError, TypeError):
+            stored = json.loads(path.read_text())
+            if stored["key"] == key:
+                return None if stored["reference"] is None else _from_dict(stored["reference"])
+        derived = _derive(world, truth)
+        with contextlib.suppress(OSError):
+            reference = None if derived is None else {**vars(derived), "T_base_cam": derived.T_base_cam.tolist()}
+            write_atomic(path, json.dumps({"key": key, "reference": reference}))
+        return derived
+
+
+def _from_dict(stored: dict[str, Any]) -> ReferenceView:
+    return ReferenceView(**{**stored, "T_base_cam": np.array(stored["T_base_cam"], dtype=float)})
 
 
 def _derive(world: World, truth: GroundTruth) -> ReferenceView | None:
