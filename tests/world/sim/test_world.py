@@ -177,3 +177,21 @@ def test_the_approach_runs_from_the_ready_keyframe_to_home_and_moves_nothing(wor
     length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
     assert length > 0.1  # the keyframe is not the home view
     assert np.array_equal(world.approach_path(), path)  # kept: the same path every time
+
+
+@pytest.mark.slow
+def test_the_methods_of_a_trial_plan_its_approach_once_per_process(world_factory):
+    path = world_factory("tin_upright", "ur5e", seed=2).approach_path()
+    again = SimWorld(load_scene("tin_upright"), "ur5e", seed=2)  # another episode of the trial
+    other = SimWorld(load_scene("tin_upright"), "ur5e", seed=3)
+    try:
+        planned = []
+        for world in (again, other):
+            plan = world.planner.plan
+            world.planner.plan = lambda *args, plan=plan, **kwargs: planned.append(1) or plan(*args, **kwargs)
+        assert np.array_equal(again.approach_path(), path) and planned == []
+        other.approach_path()
+        assert planned == [1]  # another trial: planned
+    finally:
+        again.close()
+        other.close()

@@ -14,6 +14,7 @@ scene's goal view. A target counts as *identifiable* from a view when at least
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -36,6 +37,10 @@ from apvlm.world.sim.render import SceneRenderer
 from apvlm.world.sim.robots import CameraConfig, robot_spec, with_mount
 
 __all__ = ["SimWorld"]
+
+_APPROACHES: OrderedDict[str, np.ndarray] = OrderedDict()
+"""The approach paths this process planned, by trial and the arm's ready and home configurations."""
+_APPROACHES_SIZE = 32
 
 
 class SimWorld:
@@ -363,12 +368,22 @@ class SimWorld:
         """The camera's path (N, 3) [m] from the ready configuration :attr:`q_ready` to the home
         view, planned (on first call, then kept) by the world's planner with its own fixed seed,
         so that episodes do not change; empty when the planner finds none. Nothing moves.
+
+        The process keeps the last few by trial and arm configurations (the methods of a trial
+        that run in one sweep worker plan it once).
         """
         if self._approach is None:
-            plan = self.planner.plan(self.T_base_home, q_start=self.q_ready, rng=np.random.default_rng(0))
-            self._approach = (
-                np.array([self.planner.camera_pose(q)[:3, 3] for q in plan.q_path]) if plan.ok else np.empty((0, 3))
-            )
+            key = f"{self.trial_key}|{self.q_ready.tobytes().hex()}|{self.planner.home_q.tobytes().hex()}"
+            known = _APPROACHES.get(key)
+            if known is None:
+                plan = self.planner.plan(self.T_base_home, q_start=self.q_ready, rng=np.random.default_rng(0))
+                known = (
+                    np.array([self.planner.camera_pose(q)[:3, 3] for q in plan.q_path]) if plan.ok else np.empty((0, 3))
+                )
+                _APPROACHES[key] = known
+                while len(_APPROACHES) > _APPROACHES_SIZE:
+                    _APPROACHES.popitem(last=False)
+            self._approach = known
         return self._approach.copy()
 
     def _refused(self, reason: str | None) -> Motion:
