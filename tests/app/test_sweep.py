@@ -9,7 +9,7 @@ import pytest
 
 from apvlm.app.jobs import Job, load_sweep_file, protocol_jobs
 from apvlm.app.report import write_report
-from apvlm.app.sweep import run_sweep
+from apvlm.app.sweep import REFERENCES_FOLDER, run_sweep
 from apvlm.core.errors import ConfigError
 from apvlm.records.episode import without_timing
 from apvlm.records.results import ResultsFile
@@ -37,6 +37,7 @@ def reference(tmp_path_factory):
     spec = load_sweep_file(folder / "sweep.toml")
     outcome = run_sweep(spec.jobs(), folder / "out")
     assert outcome.finished == 8 and outcome.failed == 0
+    assert not (folder / "out" / REFERENCES_FOLDER).exists()  # the shared references last one run
     return folder / "out", spec
 
 

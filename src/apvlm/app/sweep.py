@@ -67,6 +67,7 @@ from apvlm.vlm.usage import unenforceable_budget
 __all__ = [
     "PROVIDER_DOWN_EPISODES",
     "RAY_CONNECT_TIMEOUT_S",
+    "REFERENCES_FOLDER",
     "SweepOutcome",
     "check_ray_address",
     "run_job",

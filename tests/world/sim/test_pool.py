@@ -63,7 +63,7 @@ def test_a_pooled_world_is_a_fresh_world_of_its_trial(name, robot):
             assert np.array_equal(view.rgb, other.rgb) and np.array_equal(view.depth, other.depth)
             assert pooled.visible_pixels(SIDE_VIEW) == fresh.visible_pixels(SIDE_VIEW)
             assert pooled.target_pixels(SIDE_VIEW, downscale=8) == fresh.target_pixels(SIDE_VIEW, downscale=8)
-            a, b = pooled.plan_camera(SIDE_VIEW), fresh.plan_camera(SIDE_VIEW)
+            a, b = pooled.plan_camera(pooled.T_base_goal), fresh.plan_camera(fresh.T_base_goal)
             assert a.reason == b.reason and np.array_equal(a.q_path, b.q_path)
             assert pooled.trial_key == fresh.trial_key
         finally:
