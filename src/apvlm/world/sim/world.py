@@ -14,6 +14,7 @@ scene's goal view. A target counts as *identifiable* from a view when at least
 from __future__ import annotations
 
 import hashlib
+from collections import OrderedDict
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -31,10 +32,15 @@ from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop, build_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan
 from apvlm.world.sim.placement import Placement, place_scene
+from apvlm.world.sim.pool import POOL, Pooled, model_kind
 from apvlm.world.sim.render import SceneRenderer
 from apvlm.world.sim.robots import CameraConfig, robot_spec, with_mount
 
 __all__ = ["SimWorld"]
+
+_APPROACHES: OrderedDict[str, np.ndarray] = OrderedDict()
+"""The approach paths this process planned, by trial and the arm's ready and home configurations."""
+_APPROACHES_SIZE = 32
 
 
 class SimWorld:
@@ -80,31 +86,35 @@ class SimWorld:
         self.bounds = bounds
         self.intrinsics = Intrinsics.from_fovy(width=camera.width, height=camera.height, fovy_deg=camera.fovy_deg)
         self._rng = np.random.default_rng(0 if seed is None else seed)  # IK restarts, repeatable
+        self._robot_mjcf = robot_mjcf
         self.placement: Placement = place_scene(scene, np.random.default_rng(seed) if seed is not None else None)
-        self.built: BuiltModel = build_model(
-            resolve_model(self.robot.model or robot, mjcf=robot_mjcf),
-            self.robot,
-            self.placement,
-            camera=self.camera,
-            markers=self.markers,
-        )
+        mjcf = resolve_model(self.robot.model or robot, mjcf=robot_mjcf)
+        self._kind = model_kind(scene, self.robot, mjcf, camera=self.camera, markers=self.markers)
+        pooled = POOL.take(self._kind)
+        if pooled is None:
+            built = build_model(mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers)
+            pooled = Pooled(built, SceneRenderer(built.model, width=camera.width, height=camera.height))
+        else:
+            pooled.place(self.placement)
+        self._pooled: Pooled | None = pooled
+        self.built: BuiltModel = pooled.built
         self.model = self.built.model
         self.data = mujoco.MjData(self.model)
         self.planner = MotionPlanner(self.built)
-        self.renderer = SceneRenderer(self.model, width=camera.width, height=camera.height)
-        self._lookahead: dict[int, SceneRenderer] = {}  # by downscale, built on first use
+        self.renderer = pooled.renderer
+        self._lookahead = pooled.lookahead  # by downscale, built on first use
         self.T_base_home = home_pose(home_position)
         self.q_ready = self.planner.home_q.copy()  # the model's first keyframe (Menagerie's "home")
         self._approach: np.ndarray | None = None
         home = self.planner.solve(self.T_base_home, q_start=self.planner.home_q, rng=self._rng)
         if not home.ok:
+            self.close()
             raise ConfigError(
                 f"the home view {home_position} is not reachable by {robot} ({home.reason}); "
                 "check the camera mount and the home position"
             )
         self.planner.home_q = home.q
         self._set_q(home.q)
-        self._robot_mjcf = robot_mjcf
 
     # -- state ----------------------------------------------------------------------------------
 
@@ -184,10 +194,11 @@ class SimWorld:
         return h.hexdigest()[:16]
 
     def close(self) -> None:
-        self.renderer.close()
-        for renderer in self._lookahead.values():
-            renderer.close()
-        self._lookahead.clear()
+        """Hand the model and the renderers to the process's pool (:mod:`~apvlm.world.sim.pool`),
+        for the next world of this scene; the world is not to be used after."""
+        if self._pooled is not None:
+            POOL.give_back(self._kind, self._pooled)
+            self._pooled = None
 
     def __enter__(self) -> SimWorld:
         return self
@@ -360,12 +371,22 @@ class SimWorld:
         """The camera's path (N, 3) [m] from the ready configuration :attr:`q_ready` to the home
         view, planned (on first call, then kept) by the world's planner with its own fixed seed,
         so that episodes do not change; empty when the planner finds none. Nothing moves.
+
+        The process keeps the last few by trial and arm configurations (the methods of a trial
+        that run in one sweep worker plan it once).
         """
         if self._approach is None:
-            plan = self.planner.plan(self.T_base_home, q_start=self.q_ready, rng=np.random.default_rng(0))
-            self._approach = (
-                np.array([self.planner.camera_pose(q)[:3, 3] for q in plan.q_path]) if plan.ok else np.empty((0, 3))
-            )
+            key = f"{self.trial_key}|{self.q_ready.tobytes().hex()}|{self.planner.home_q.tobytes().hex()}"
+            known = _APPROACHES.get(key)
+            if known is None:
+                plan = self.planner.plan(self.T_base_home, q_start=self.q_ready, rng=np.random.default_rng(0))
+                known = (
+                    np.array([self.planner.camera_pose(q)[:3, 3] for q in plan.q_path]) if plan.ok else np.empty((0, 3))
+                )
+                _APPROACHES[key] = known
+                while len(_APPROACHES) > _APPROACHES_SIZE:
+                    _APPROACHES.popitem(last=False)
+            self._approach = known
         return self._approach.copy()
 
     def _refused(self, reason: str | None) -> Motion:
