@@ -230,16 +230,16 @@ def _distance(a: np.ndarray, b: np.ndarray) -> float:
             break  # a separating axis: they do not meet
     else:
         return 0.0
-    return min(
-        min(_point_segment(p, q, r) for p in pts for q, r in zip(poly, np.roll(poly, -1, axis=0), strict=True))
-        for pts, poly in ((a, b), (b, a))
-    )
+    return min(_points_to_edges(a, b), _points_to_edges(b, a))
 
 
-def _point_segment(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> float:
-    d = r - q
-    t = float(np.clip(np.dot(p - q, d) / max(float(np.dot(d, d)), 1e-18), 0.0, 1.0))
-    return float(np.linalg.norm(p - (q + t * d)))
+def _points_to_edges(points: np.ndarray, poly: np.ndarray) -> float:
+    """The least distance [m] from any of ``points`` (n, 2) to any edge of the polygon ``poly`` (m, 2)."""
+    q = poly[None]
+    d = np.roll(poly, -1, axis=0)[None] - q  # (1, m, 2) each edge's direction
+    rel = points[:, None] - q  # (n, m, 2)
+    t = np.clip((rel * d).sum(axis=-1) / np.maximum((d * d).sum(axis=-1), 1e-18), 0.0, 1.0)
+    return float(np.sqrt(((rel - t[..., None] * d) ** 2).sum(axis=-1)).min())
 
 
 def layout_problem(scene: _Scene) -> str | None:
