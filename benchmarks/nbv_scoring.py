@@ -30,7 +30,7 @@ def _ms(seconds: list[float]) -> dict[str, float]:
 def measure(scene: str, *, space: str, repeats: int) -> dict:
     with SimWorld(load_scene(scene), "panda") as world:
         planner = NextBestView(world, world, NBVConfig(action_space=space))
-        obs = world.observe()
+        obs = world.observe(depth=True)
         t0 = time.perf_counter()
         planner.integrate(obs.depth, obs.T_base_cam)
         fuse = time.perf_counter() - t0

@@ -68,7 +68,7 @@ def near_wall(tmp_path_factory):
 def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
     far_wall.go_home()
     planner = NextBestView(far_wall, far_wall)
-    obs = far_wall.observe()
+    obs = far_wall.observe(depth=True)
     planner.integrate(obs.depth, obs.T_base_cam)
     vs = planner.map.voxel_size
     # table cells (the lowest layer) in the home view, away from the ball and the wall

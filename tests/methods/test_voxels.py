@@ -132,5 +132,7 @@ def test_bad_arguments_are_apvlm_errors():
     m = _map()
     with pytest.raises(VoxelMapError, match="depth is"):
         m.integrate(np.zeros((3, 3)), np.eye(4), K)
+    with pytest.raises(VoxelMapError, match="without one"):  # an observation made without depth
+        m.integrate(None, np.eye(4), K)
     with pytest.raises(VoxelMapError, match="must be"):
         m.count_revealed(np.zeros((2, 3)), np.zeros((1, 4, 3)), np.zeros((1, 4)), roi=Box((0, 0, 0), (1, 1, 1)))

@@ -209,7 +209,7 @@ class NextBestView:
         self._rays = _camera_rays(self.poses, self.roi, world.intrinsics, n=config.rays_per_axis)
         self.visited: list[np.ndarray] = []
 
-    def integrate(self, depth: np.ndarray, T_base_cam: np.ndarray) -> None:
+    def integrate(self, depth: np.ndarray | None, T_base_cam: np.ndarray) -> None:
         """Fuse a wrist-camera depth image (H, W) [m] taken from ``T_base_cam`` (4, 4)."""
         self.map.integrate(depth, T_base_cam, self.world.intrinsics, stride=self.config.depth_stride)
         self.visited.append(np.asarray(T_base_cam, dtype=float))

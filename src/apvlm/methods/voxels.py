@@ -187,7 +187,9 @@ class VoxelMap:
 
     # -- fusion ---------------------------------------------------------------------------------
 
-    def integrate(self, depth: np.ndarray, T_base_cam: np.ndarray, intrinsics: Intrinsics, *, stride: int = 4) -> int:
+    def integrate(
+        self, depth: np.ndarray | None, T_base_cam: np.ndarray, intrinsics: Intrinsics, *, stride: int = 4
+    ) -> int:
         """Fuse one depth image.
 
         Args:
@@ -199,6 +201,8 @@ class VoxelMap:
         Returns:
             The number of rays fused.
         """
+        if depth is None:
+            raise VoxelMapError("no depth image to fuse: the observation was made without one (observe(depth=True))")
         depth = np.asarray(depth, dtype=np.float64)
         if depth.shape != (intrinsics.height, intrinsics.width):
             raise VoxelMapError(f"depth is {depth.shape}, the intrinsics say {(intrinsics.height, intrinsics.width)}")
