@@ -2,7 +2,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from apvlm.core import scene as scene_module
 from apvlm.core.errors import SceneError
 from apvlm.core.scene import load_scene, packaged_scenes
 from apvlm.world.sim.objects import support_min_z
@@ -206,20 +205,6 @@ def test_good_file_loads_by_path(tmp_path):
     path = tmp_path / "good.toml"
     path.write_text(GOOD)
     assert load_scene(path).target.name == "ball"
-
-
-def test_a_file_is_validated_once_per_process_while_its_text_stays(tmp_path, monkeypatch):
-    checks = []
-    monkeypatch.setattr(scene_module, "layout_problem", lambda scene: checks.append(scene.name))
-    path = tmp_path / "good.toml"
-    path.write_text(GOOD)
-    first, again = load_scene(path), load_scene(path)
-    assert checks == ["t"] and first == again and first is not again  # each caller its own copy
-    path.write_text(GOOD.replace('name = "t"', 'name = "t2"'))
-    assert load_scene(path).name == "t2" and checks == ["t", "t2"]
-    path.write_text(GOOD.replace('kind = "ball"', 'kind = "nothing"'))
-    with pytest.raises(SceneError, match="kind"):
-        load_scene(path)
 
 
 def _min_z(placed):

@@ -254,8 +254,7 @@ def packaged_scenes() -> dict[str, Path]:
 
 
 def load_scene(name_or_path: str | Path) -> Scene:
-    """Load a packaged scene by name, or a scene file by path (validated once per process while
-    its text stays the same).
+    """Load a packaged scene by name, or a scene file by path.
 
     Raises:
         SceneError: Unknown name, unreadable file, bad TOML, or a field that fails validation.
@@ -269,24 +268,11 @@ def load_scene(name_or_path: str | Path) -> Scene:
         if not path.is_file():
             raise SceneError(f"scene {text!r} is neither a packaged scene ({', '.join(packaged)}) nor an existing file")
     try:
-        content = path.read_text(encoding="utf-8")
-        known = _LOADED.get((str(path), content))
-        if known is not None:  # validated before: the layout checks cost 0.1-0.5 s a scene
-            return known.model_copy(deep=True)
-        data = tomllib.loads(content)
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError as error:
         raise SceneError(f"scene {path}: {not_utf8(error)}") from None
     except tomllib.TOMLDecodeError as error:
         raise SceneError(f"scene {path}: invalid TOML: {error}") from None
     except OSError as error:
         raise SceneError(f"scene {path}: cannot read: {error.strerror}") from None
-    scene = scene_from_dict(data, source=str(path))
-    _LOADED[(str(path), content)] = scene
-    while len(_LOADED) > _LOADED_SIZE:
-        _LOADED.pop(next(iter(_LOADED)))
-    return scene.model_copy(deep=True)
-
-
-_LOADED: dict[tuple[str, str], Scene] = {}
-"""The scenes this process validated, by file and text (a sweep's worker loads one per episode)."""
-_LOADED_SIZE = 16
+    return scene_from_dict(data, source=str(path))
