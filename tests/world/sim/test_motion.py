@@ -34,6 +34,18 @@ def qp_solves(monkeypatch):
     return count
 
 
+def _near_the_base(n: int, seed: int) -> list[np.ndarray]:
+    """``n`` camera poses around the arm's base, some of them out of reach: positions within 0.3 m
+    of the base axis and up to 0.6 m high, orientations looking down with up to 0.6 rad of tilt."""
+    rng = np.random.default_rng(seed)
+    poses = []
+    for _ in range(n):
+        tilt_x, tilt_y = rng.uniform(-0.6, 0.6, size=2)
+        position = [*rng.uniform(-0.3, 0.3, size=2), rng.uniform(0.05, 0.6)]
+        poses.append(make_transform(look_down_rotation(rot_x_rad=tilt_x, rot_y_rad=tilt_y), position))
+    return poses
+
+
 def _exhaustive(planner: MotionPlanner, monkeypatch) -> None:
     """The planner with no unavoidable collision: every restart is solved, as before the short cut."""
     monkeypatch.setattr(planner, "_unavoidable_depth", np.inf)
@@ -67,6 +79,51 @@ def test_solve_gives_the_exhaustive_answer_and_leaves_the_random_stream_where_it
         assert np.array_equal(fast.q, slow.q), name
         assert (fast.position_error, fast.orientation_error) == (slow.position_error, slow.orientation_error)
         assert fast_rng.bit_generator.state == slow_rng.bit_generator.state, name  # later plans see the same seeds
+
+
+def test_the_ur5e_wrist_point_never_comes_nearer_to_the_base_axis_than_the_shoulder_offset(world_factory):
+    planner = world_factory("tin_upright", "ur5e").planner
+    assert planner._cylinder is not None
+    shoulder, axis, offset, wrist_in_cam, _ = planner._cylinder
+    assert offset == pytest.approx(0.134)  # 0.138 - 0.131 + 0.127 m along the parallel axes (Menagerie)
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        q = planner.home_q.copy()
+        q[planner.built.qpos_ids] = rng.uniform(planner._joint_lo, planner._joint_hi)
+        T = planner.camera_pose(q)
+        wrist = T[:3, :3] @ wrist_in_cam + T[:3, 3] - shoulder
+        assert np.linalg.norm(wrist - np.dot(wrist, axis) * axis) >= offset - 1e-9
+        assert not planner._out_of_reach(T)  # a pose the arm takes is never proved out of reach
+
+
+def test_the_panda_has_no_shoulder_cylinder(world_factory):
+    assert world_factory("tin_upright", "panda").planner._cylinder is None  # its axes 2-5 are not parallel
+
+
+@pytest.mark.slow
+def test_a_target_proved_out_of_reach_is_refused_without_a_qp_solve_as_the_search_would_refuse_it(
+    world_factory, qp_solves, monkeypatch
+):
+    world = world_factory("tin_upright", "ur5e")
+    planner = world.planner
+    proved = 0
+    for T in _near_the_base(40, seed=5):
+        if not planner._out_of_reach(T):
+            continue
+        proved += 1
+        fast_rng, slow_rng = np.random.default_rng(7), np.random.default_rng(7)
+        before = qp_solves[0]
+        fast = planner.solve(T, q_start=world.q, rng=fast_rng)
+        assert qp_solves[0] == before
+        with monkeypatch.context() as m:
+            m.setattr(planner, "_cylinder", None)  # the search alone
+            slow = planner.solve(T, q_start=world.q, rng=slow_rng)
+        assert fast.reason == slow.reason == "unreachable"
+        assert fast_rng.bit_generator.state == slow_rng.bit_generator.state  # later plans see the same seeds
+        assert np.array_equal(fast.q, world.q)
+        if proved == 8:
+            break
+    assert proved == 8
 
 
 @pytest.mark.slow

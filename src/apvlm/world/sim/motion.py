@@ -2,7 +2,9 @@
 
 mink is a local solver, so :class:`MotionPlanner` tries several seeds (the current
 configuration, the home configuration, then seeded random configurations) and accepts a
-solution only when the camera reaches the target within tolerance. Paths are tried in order: the
+solution only when the camera reaches the target within tolerance. Before the search, a target
+that the arm's geometry proves out of reach (see :meth:`MotionPlanner._shoulder_cylinder`) is
+refused without it. Paths are tried in order: the
 straight line in joint space to that solution and the camera's straight line in Cartesian space
 (tracked by IK from the current configuration), the one with the shorter camera path winning;
 then the joint-space path through the home configuration. Each is sampled finely and checked for contacts of the arm (camera housing
@@ -115,6 +117,62 @@ class MotionPlanner:
         self._geom_names = [self._geom_name(g) for g in range(self.model.ngeom)]
         self._apply_fixed(self.home_q)
         self._camera_geom, self._unavoidable_depth = self._camera_rigid_geoms()
+        self._cylinder = self._shoulder_cylinder()
+
+    def _shoulder_cylinder(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float] | None:
+        """What proves a camera target out of reach on an arm shaped like the UR's, or None.
+
+        Such an arm (n joints, all hinges) has: the axes of joints 1 and 2 meeting at right
+        angles at the shoulder point S; the axes of joints 2 to n-2 parallel; the axes of joints
+        n-1 and n meeting at the wrist point W. W is on the last axis, so the camera pose fixes
+        it; it is on axis n-1 too, so the last two joints do not move it. Joints 2 to n-2 turn
+        about axes parallel to joint 2's, which stays perpendicular to axis 1, so they keep the
+        component of W - S along that axis: a constant offset c whatever the configuration, and W
+        is never nearer to axis 1 than ``|c|``. A configuration within tolerance of the target
+        puts W within ``position_tolerance + orientation_tolerance r`` of where the target puts
+        it (r: W's distance from the camera). These relations between the axes hold in every
+        configuration when they hold in one (each joint moves the later axes rigidly), so they
+        are checked at the home configuration, to 1e-9; 1e-6 m more covers that and rounding.
+
+        Returns:
+            Axis 1's point S and unit direction, ``|c|``, W in the camera frame, and the slack
+            (the tolerances' reach at W, 1e-6 m included) [m]; None when the arm is not so shaped.
+        """
+        model, data = self.model, self._data
+        joints = [self.model.jnt_qposadr.tolist().index(a) for a in self.built.qpos_ids]
+        if len(joints) < 4 or any(model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in joints):
+            return None
+        data.qpos[:] = self.home_q
+        mujoco.mj_kinematics(model, data)
+        anchor, axis = data.xanchor[joints], data.xaxis[joints]
+
+        def meet(i: int, k: int) -> np.ndarray | None:  # where axes i and k cross, if they do
+            normal = np.cross(axis[i], axis[k])
+            if np.linalg.norm(normal) < 1e-6 or abs(np.dot(anchor[k] - anchor[i], normal)) > 1e-9:
+                return None  # parallel, or skew
+            # the point of axis i on the plane through axis k containing the normal
+            plane = np.cross(axis[k], normal)
+            return anchor[i] + axis[i] * np.dot(anchor[k] - anchor[i], plane) / np.dot(axis[i], plane)
+
+        shoulder, wrist = meet(0, 1), meet(len(joints) - 2, len(joints) - 1)
+        parallel = all(np.linalg.norm(np.cross(axis[1], axis[k])) < 1e-9 for k in range(2, len(joints) - 2))
+        if shoulder is None or wrist is None or not parallel or abs(np.dot(axis[0], axis[1])) > 1e-9:
+            return None
+        offset = abs(float(np.dot(wrist - shoulder, axis[1])))
+        R_cam = data.site_xmat[self._site].reshape(3, 3)
+        wrist_in_cam = R_cam.T @ (wrist - data.site_xpos[self._site])
+        slack = self.position_tolerance + self.orientation_tolerance * float(np.linalg.norm(wrist_in_cam)) + 1e-6
+        return shoulder.copy(), axis[0].copy(), offset, wrist_in_cam, slack
+
+    def _out_of_reach(self, T_base_cam: np.ndarray) -> bool:
+        """True when :meth:`_shoulder_cylinder` proves that no configuration puts the camera within
+        tolerance of ``T_base_cam``, whatever the joint limits: the wrist point W the target
+        fixes is nearer to axis 1 than any configuration can bring it, by more than the slack."""
+        if self._cylinder is None:
+            return False
+        shoulder, axis, offset, wrist_in_cam, slack = self._cylinder
+        wrist = T_base_cam[:3, :3] @ wrist_in_cam + T_base_cam[:3, 3] - shoulder
+        return float(np.linalg.norm(wrist - np.dot(wrist, axis) * axis)) < offset - slack
 
     def _camera_rigid_geoms(self) -> tuple[np.ndarray, float]:
         """The geoms rigidly attached to the camera, and how deep they must sink into the table or
@@ -251,9 +309,18 @@ class MotionPlanner:
         """A collision-free configuration putting the camera at ``T_base_cam``, or why not.
 
         Among the seeds that reach the target, the one closest to ``q_start`` in joint space wins.
-        Random seeds come from ``rng`` (a fixed default keeps results repeatable).
+        Random seeds come from ``rng`` (a fixed default keeps results repeatable). A target proved
+        out of reach (:meth:`_out_of_reach`) is refused at once, with ``q_start`` as the best
+        configuration (the search it spares would have failed and given its best attempt).
         """
         rng = rng if rng is not None else np.random.default_rng(0)
+        if self._out_of_reach(T_base_cam):
+            # draw the seeds of the random restarts that an unreachable target runs, as solving
+            # them would: rng's later users (the episode's next plans) see the same stream
+            rng.uniform(self._joint_lo, self._joint_hi, size=(self.seeds, len(self._joint_lo)))
+            q = q_start.copy()
+            pe, oe = self._errors(q, T_base_cam)
+            return IKResult(False, q, pe, oe, "unreachable")
         best: IKResult | None = None
         reached: list[IKResult] = []
         restarts = 2 + 3 * self.seeds
