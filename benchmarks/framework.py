@@ -3,7 +3,8 @@ start-up, per sweep episode, in memory. Prints JSON.
 
 Run: ``python benchmarks/framework.py [--repeats 5] [--table1]`` (a few minutes on a quiet 2-core
 machine, by estimate; ``--repeats 3`` took 25 minutes at a load average of 10; ``--table1`` adds
-the whole Table I protocol, 160 episodes, about 2 minutes when quiet). Put another tree first
+the whole Table I protocol, 160 episodes, about 2 minutes when quiet; ``--only-refusals`` gives
+``refused_target_ms`` alone, in under a minute). Put another tree first
 on ``PYTHONPATH`` to measure its code with the same script: everything is measured from outside
 (``apvlm`` subprocesses, the records they write, the public methods of the simulated world), so
 the script needs nothing of the code it measures beyond its command line and records.
@@ -418,6 +419,7 @@ def main() -> str:
     parser.add_argument("--refusals", type=int, default=5, help="refused targets of each kind (default 5)")
     parser.add_argument("--table1", action="store_true", help="also time the whole Table I protocol (2 workers)")
     parser.add_argument("--skip-sweep", action="store_true", help="no sweep figures (a quicker run)")
+    parser.add_argument("--only-refusals", action="store_true", help="only the refused-target figures")
     args = parser.parse_args()
     report: dict[str, Any] = {
         "apvlm": str(Path(apvlm.__file__).parent),
@@ -428,6 +430,10 @@ def main() -> str:
         "seed": SEED,
         "repeats": args.repeats,
     }
+    if args.only_refusals:
+        log("refused targets")
+        report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
+        return json.dumps(report, indent=2)
     with tempfile.TemporaryDirectory(prefix="apvlm-bench-") as folder:
         server = InstantServer()
         try:

@@ -1,5 +1,6 @@
 """The motion planner: a refusal always says why, and its short cuts give the exhaustive answers."""
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -22,16 +23,40 @@ def test_an_ik_result_has_a_reason_exactly_when_it_failed():
 
 @pytest.fixture
 def qp_solves(monkeypatch):
-    """Counts mink's QP solves (one per IK step)."""
+    """Counts the QP solves (one per IK step)."""
     count = [0]
-    solve_ik = mink.solve_ik
+    solve = daqp.solve
 
     def counting(*args, **kwargs):
         count[0] += 1
-        return solve_ik(*args, **kwargs)
+        return solve(*args, **kwargs)
 
-    monkeypatch.setattr(mink, "solve_ik", counting)
+    monkeypatch.setattr(daqp, "solve", counting)
     return count
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5e"])
+def test_an_ik_step_gives_minks_velocity_to_the_bit(world_factory, robot):
+    planner = world_factory("tin_upright", robot).planner
+    rng = np.random.default_rng(11)
+    for T in _near_the_base(100, seed=12):
+        q, target = planner.home_q.copy(), planner.home_q.copy()
+        arm = rng.uniform(planner._joint_lo, planner._joint_hi)
+        at = rng.integers(3, size=len(arm))  # some joints at a limit: the QP's constraints bind
+        q[planner.built.qpos_ids] = np.where(at == 0, planner._joint_lo, np.where(at == 1, planner._joint_hi, arm))
+        target[planner.built.qpos_ids] = rng.uniform(planner._joint_lo, planner._joint_hi)
+        planner._configuration.update(q)
+        planner._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T[:3, :3])), T[:3, 3]))
+        planner._posture.set_target(target)
+        expected = mink.solve_ik(
+            planner._configuration,
+            [planner._task, planner._posture],
+            0.2,
+            "daqp",
+            damping=1e-4,
+            limits=[planner._limit],
+        )
+        assert np.array_equal(planner._velocity(0.2), expected)
 
 
 def _near_the_base(n: int, seed: int) -> list[np.ndarray]:
@@ -157,7 +182,12 @@ def _steps_without_cycles(planner: MotionPlanner, seed: np.ndarray, T: np.ndarra
     planner._posture.set_target(seed)
     for _ in range(planner.max_iterations):
         v = mink.solve_ik(
-            planner._configuration, [planner._task, planner._posture], 0.2, "daqp", damping=1e-4, limits=planner._limits
+            planner._configuration,
+            [planner._task, planner._posture],
+            0.2,
+            "daqp",
+            damping=1e-4,
+            limits=[planner._limit],
         )
         planner._configuration.integrate_inplace(v, 0.2)
         if planner._converged(planner._configuration.q, T):

@@ -15,8 +15,10 @@ planner only says what would happen.
 from __future__ import annotations
 
 import itertools
+from ctypes import c_int
 from dataclasses import dataclass
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -106,7 +108,9 @@ class MotionPlanner:
         self._configuration = mink.Configuration(self.model)
         self._task = mink.FrameTask(WRIST_SITE, "site", position_cost=1.0, orientation_cost=0.3, lm_damping=1e-3)
         self._posture = mink.PostureTask(self.model, cost=1e-3)
-        self._limits = [mink.ConfigurationLimit(self.model)]
+        self._limit = mink.ConfigurationLimit(self.model)
+        assert self._limit.projection_matrix is not None  # every arm joint is limited
+        self._limit_G = np.vstack([self._limit.projection_matrix, -self._limit.projection_matrix])
         lo = self.model.jnt_range[:, 0]
         hi = self.model.jnt_range[:, 1]
         self._joint_lo = np.array([lo[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
@@ -284,10 +288,7 @@ class MotionPlanner:
         visited = {q.tobytes(): 0}
         path = [q]  # path[i]: the configuration after i steps
         for i in range(1, n + 1):
-            velocity = mink.solve_ik(
-                self._configuration, [self._task, self._posture], dt, "daqp", damping=1e-4, limits=self._limits
-            )
-            self._configuration.integrate_inplace(velocity, dt)
+            self._configuration.integrate_inplace(self._velocity(dt), dt)
             q = self._configuration.q
             if self._converged(q, T_target):
                 break
@@ -297,6 +298,39 @@ class MotionPlanner:
                 break
             path.append(q)
         return self._apply_fixed(q.copy())
+
+    def _velocity(self, dt: float) -> np.ndarray:
+        """One IK step's joint velocity: what ``mink.solve_ik(configuration, [task, posture], dt,
+        "daqp", damping=1e-4, limits=[limit])`` returns, computed by the same operations in the
+        same order (so to the bit), without the glue that made up three quarters of its time
+        (its limit check only logs; qpsolvers' problem checks and copies; the constant limit
+        matrix rebuilt at every step).
+
+        Raises:
+            mink.NoSolutionFound: The QP has no solution (as from ``mink.solve_ik``).
+        """
+        configuration, limit = self._configuration, self._limit
+        frame_jacobian, frame_error, frame_mu = self._task.compute_qp_residual(configuration)
+        posture_jacobian, posture_error, posture_mu = self._posture.compute_qp_residual(configuration)
+        W = np.vstack([frame_jacobian, posture_jacobian])  # mink's _compute_qp_objective
+        H = W.T @ W
+        c = -(np.concatenate([frame_error, posture_error]) @ W)
+        mu = 0.0
+        mu += frame_mu
+        mu += posture_mu
+        H.flat[:: self.model.nv + 1] += 1e-4 + mu
+        q = configuration.q  # mink's ConfigurationLimit.compute_qp_inequalities
+        to_upper, from_lower = np.empty(self.model.nv), np.empty(self.model.nv)
+        mujoco.mj_differentiatePos(m=self.model, qvel=to_upper, dt=1.0, qpos1=q, qpos2=limit.upper)
+        mujoco.mj_differentiatePos(m=self.model, qvel=from_lower, dt=1.0, qpos1=limit.lower, qpos2=q)
+        h = np.hstack([limit.gain * to_upper[limit.indices], limit.gain * from_lower[limit.indices]])
+        # qpsolvers' daqp_solve_problem; fresh arrays, as there, in case daqp writes into them
+        lower, sense = np.full(len(h), -1e30), np.zeros(len(h), dtype=c_int)
+        x, _, exitflag, _ = daqp.solve(H, c, self._limit_G.copy(), h, lower, sense, primal_start=None)
+        if not exitflag > 0:
+            raise mink.NoSolutionFound("daqp")
+        velocity: np.ndarray = x / dt
+        return velocity
 
     def _converged(self, q: np.ndarray, T_target: np.ndarray) -> bool:
         """The camera at ``q`` is within a fifth of the tolerances of ``T_target``."""
