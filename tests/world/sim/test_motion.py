@@ -190,7 +190,7 @@ def _steps_without_cycles(planner: MotionPlanner, seed: np.ndarray, T: np.ndarra
             limits=[planner._limit],
         )
         planner._configuration.integrate_inplace(v, 0.2)
-        if planner._converged(planner._configuration.q, T):
+        if planner._converged(T):
             break
     return planner._apply_fixed(planner._configuration.q.copy())
 

@@ -15,7 +15,6 @@ planner only says what would happen.
 from __future__ import annotations
 
 import itertools
-from ctypes import c_int
 from dataclasses import dataclass
 
 import daqp
@@ -111,6 +110,8 @@ class MotionPlanner:
         self._limit = mink.ConfigurationLimit(self.model)
         assert self._limit.projection_matrix is not None  # every arm joint is limited
         self._limit_G = np.vstack([self._limit.projection_matrix, -self._limit.projection_matrix])
+        self._posture_jacobian = self._posture.cost[:, None] * np.eye(self.model.nv)  # weighted, as mink's
+        self._diagonal = np.diag_indices(self.model.nv)
         lo = self.model.jnt_range[:, 0]
         hi = self.model.jnt_range[:, 1]
         self._joint_lo = np.array([lo[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
@@ -290,7 +291,7 @@ class MotionPlanner:
         for i in range(1, n + 1):
             self._configuration.integrate_inplace(self._velocity(dt), dt)
             q = self._configuration.q
-            if self._converged(q, T_target):
+            if self._converged(T_target):
                 break
             first = visited.setdefault(q.tobytes(), i)
             if first != i:  # the steps from ``first`` repeat with period i - first
@@ -304,37 +305,40 @@ class MotionPlanner:
         "daqp", damping=1e-4, limits=[limit])`` returns, computed by the same operations in the
         same order (so to the bit), without the glue that made up three quarters of its time
         (its limit check only logs; qpsolvers' problem checks and copies; the constant limit
-        matrix rebuilt at every step).
+        matrix and posture Jacobian rebuilt at every step).
 
         Raises:
             mink.NoSolutionFound: The QP has no solution (as from ``mink.solve_ik``).
         """
-        configuration, limit = self._configuration, self._limit
+        configuration, limit, posture = self._configuration, self._limit, self._posture
         frame_jacobian, frame_error, frame_mu = self._task.compute_qp_residual(configuration)
-        posture_jacobian, posture_error, posture_mu = self._posture.compute_qp_residual(configuration)
-        W = np.vstack([frame_jacobian, posture_jacobian])  # mink's _compute_qp_objective
+        posture_error = posture.cost * (-posture.gain * posture.compute_error(configuration))  # _weighted_residual
+        posture_mu = posture.lm_damping * float(posture_error @ posture_error)
+        W = np.vstack([frame_jacobian, self._posture_jacobian])  # mink's _compute_qp_objective
         H = W.T @ W
         c = -(np.concatenate([frame_error, posture_error]) @ W)
         mu = 0.0
         mu += frame_mu
         mu += posture_mu
-        H.flat[:: self.model.nv + 1] += 1e-4 + mu
+        H[self._diagonal] += 1e-4 + mu
         q = configuration.q  # mink's ConfigurationLimit.compute_qp_inequalities
         to_upper, from_lower = np.empty(self.model.nv), np.empty(self.model.nv)
         mujoco.mj_differentiatePos(m=self.model, qvel=to_upper, dt=1.0, qpos1=q, qpos2=limit.upper)
         mujoco.mj_differentiatePos(m=self.model, qvel=from_lower, dt=1.0, qpos1=limit.lower, qpos2=q)
         h = np.hstack([limit.gain * to_upper[limit.indices], limit.gain * from_lower[limit.indices]])
         # qpsolvers' daqp_solve_problem; fresh arrays, as there, in case daqp writes into them
-        lower, sense = np.full(len(h), -1e30), np.zeros(len(h), dtype=c_int)
+        lower, sense = np.full(len(h), -1e30), np.zeros(len(h), dtype=np.intc)
         x, _, exitflag, _ = daqp.solve(H, c, self._limit_G.copy(), h, lower, sense, primal_start=None)
         if not exitflag > 0:
             raise mink.NoSolutionFound("daqp")
         velocity: np.ndarray = x / dt
         return velocity
 
-    def _converged(self, q: np.ndarray, T_target: np.ndarray) -> bool:
-        """The camera at ``q`` is within a fifth of the tolerances of ``T_target``."""
-        T = self.camera_pose(q)
+    def _converged(self, T_target: np.ndarray) -> bool:
+        """The camera at the IK's configuration is within a fifth of the tolerances of ``T_target``
+        (read from the kinematics the configuration's last update computed)."""
+        data = self._configuration.data  # the camera pose as camera_pose gives it
+        T = make_transform(data.site_xmat[self._site].reshape(3, 3), data.site_xpos[self._site])
         if not float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])) < 0.2 * self.position_tolerance:
             return False  # far: the orientation need not be computed
         return rotation_angle(T[:3, :3], T_target[:3, :3]) < 0.2 * self.orientation_tolerance
