@@ -14,7 +14,6 @@ planner only says what would happen.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import daqp
@@ -433,7 +432,6 @@ class MotionPlanner:
             return Plan(True, direct, None, ik)
         cartesian = self._cartesian_path(q_start, T_base_cam)
         candidates = [p for p in ([] if hits else [direct]) + [cartesian] if p is not None]
-        candidates = [p for p in candidates if p is direct or not self._first_collision(p)]
         if candidates:  # the shorter camera path wins: the joint line can swing the camera far
             best = min(candidates, key=self._camera_travel)
             return Plan(True, best, None, ik)
@@ -446,14 +444,16 @@ class MotionPlanner:
         return path_length(np.array([self.camera_pose(q)[:3, 3] for q in path]))
 
     def _cartesian_path(self, q_start: np.ndarray, T_goal: np.ndarray) -> np.ndarray | None:
-        """Joint path tracking the camera's straight line (and slerp) to ``T_goal``; None if lost."""
+        """Collision-free joint path tracking the camera's straight line (and slerp) to ``T_goal``;
+        None if lost or in collision, found out segment by segment as the IK tracks the line (a
+        colliding path stops at its first colliding segment)."""
         T_start = self.camera_pose(q_start)
         distance = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
         angle = rotation_angle(T_start[:3, :3], T_goal[:3, :3])
         n = max(2, int(np.ceil(max(distance / 0.01, angle / np.deg2rad(2.0)))))
         q_start_rot = mink.SO3.from_matrix(T_start[:3, :3])
         delta = (q_start_rot.inverse() @ mink.SO3.from_matrix(T_goal[:3, :3])).log()
-        path = [q_start]
+        path, segments = [q_start], []
         for s in np.linspace(0.0, 1.0, n + 1)[1:]:
             R = (q_start_rot @ mink.SO3.exp(s * delta)).as_matrix()
             T = make_transform(R, (1 - s) * T_start[:3, 3] + s * T_goal[:3, 3])
@@ -463,8 +463,12 @@ class MotionPlanner:
                 return None
             if np.max(np.abs(q - path[-1])) > 0.3:  # a jump: IK switched branches mid-way
                 return None
+            segment = self._segment(path[-1], q)[:-1]
+            if self._first_collision(segment):
+                return None
             path.append(q)
+            segments.append(segment)
         pe, oe = self._errors(path[-1], T_goal)
-        if pe > self.position_tolerance or oe > self.orientation_tolerance:
+        if pe > self.position_tolerance or oe > self.orientation_tolerance or self.contacts(path[-1]):
             return None
-        return np.vstack([self._segment(a, b)[:-1] for a, b in itertools.pairwise(path)] + [path[-1][None]])
+        return np.vstack([*segments, path[-1][None]])
