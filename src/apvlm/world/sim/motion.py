@@ -146,14 +146,19 @@ class MotionPlanner:
         joints = [self.model.jnt_qposadr.tolist().index(a) for a in self.built.qpos_ids]
         if len(joints) < 4 or any(model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in joints):
             return None
+        if self._rigid_root(int(model.site_bodyid[self._site])) != model.jnt_bodyid[joints[-1]]:
+            return None  # the camera is not rigid to the last joint's body
         data.qpos[:] = self.home_q
         mujoco.mj_kinematics(model, data)
         anchor, axis = data.xanchor[joints], data.xaxis[joints]
 
         def meet(i: int, k: int) -> np.ndarray | None:  # where axes i and k cross, if they do
             normal = np.cross(axis[i], axis[k])
-            if np.linalg.norm(normal) < 1e-6 or abs(np.dot(anchor[k] - anchor[i], normal)) > 1e-9:
-                return None  # parallel, or skew
+            if np.linalg.norm(normal) < 1e-6:
+                return None  # parallel
+            normal /= np.linalg.norm(normal)
+            if abs(np.dot(anchor[k] - anchor[i], normal)) > 1e-9:
+                return None  # skew: the distance between the axes
             # the point of axis i on the plane through axis k containing the normal
             plane = np.cross(axis[k], normal)
             return anchor[i] + axis[i] * np.dot(anchor[k] - anchor[i], plane) / np.dot(axis[i], plane)
@@ -178,6 +183,17 @@ class MotionPlanner:
         wrist = T_base_cam[:3, :3] @ wrist_in_cam + T_base_cam[:3, 3] - shoulder
         return float(np.linalg.norm(wrist - np.dot(wrist, axis) * axis)) < offset - slack
 
+    def _rigid_root(self, body: int) -> int:
+        """The topmost body of the rigid group holding ``body``: joined to it by no arm joint
+        (welded, or moved only by joints held by ``fixed_qpos``)."""
+        model = self.model
+        while body != 0:
+            joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
+            if not all(int(model.jnt_qposadr[j]) in self.built.fixed_qpos for j in joints):
+                break  # a joint that moves it relative to its parent
+            body = int(model.body_parentid[body])
+        return body
+
     def _camera_rigid_geoms(self) -> tuple[np.ndarray, float]:
         """The geoms rigidly attached to the camera, and how deep they must sink into the table or
         an object at one configuration reaching a camera target so that every configuration
@@ -194,18 +210,8 @@ class MotionPlanner:
             A (ngeom,) mask of the attached geoms, and that depth [m].
         """
         model = self.model
-
-        def held(body: int) -> bool:  # moves with its parent
-            joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
-            return all(int(model.jnt_qposadr[j]) in self.built.fixed_qpos for j in joints)
-
-        def root(body: int) -> int:  # the topmost body of the rigid group holding ``body``
-            while body != 0 and held(body):
-                body = int(model.body_parentid[body])
-            return body
-
-        top = root(int(model.site_bodyid[self._site]))
-        bodies = [b for b in range(1, model.nbody) if root(b) == top]
+        top = self._rigid_root(int(model.site_bodyid[self._site]))
+        bodies = [b for b in range(1, model.nbody) if self._rigid_root(b) == top]
         geom = np.isin(model.geom_bodyid, bodies) & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
         self._data.qpos[:] = self.home_q
         mujoco.mj_kinematics(model, self._data)
