@@ -8,7 +8,16 @@ import pytest
 
 from apvlm.core.errors import ApvlmError
 from apvlm.core.geometry import look_down_rotation, make_transform, matrix_to_quat
+from apvlm.world.sim import motion
 from apvlm.world.sim.motion import IKResult, MotionPlanner
+
+
+@pytest.fixture(autouse=True)
+def _no_solves_kept():
+    """Every test solves afresh (the counts of QP solves would otherwise depend on the order)."""
+    motion._SOLVES.clear()
+    yield
+    motion._SOLVES.clear()
 
 
 def test_an_ik_result_has_a_reason_exactly_when_it_failed():
@@ -149,6 +158,22 @@ def test_a_target_proved_out_of_reach_is_refused_without_a_qp_solve_as_the_searc
         if proved == 8:
             break
     assert proved == 8
+
+
+@pytest.mark.slow
+def test_a_solve_kept_from_another_world_of_the_arm_is_the_solve_made_afresh(world_factory, qp_solves):
+    first, other = world_factory("tin_upright", "panda", 0).planner, world_factory("tin_upright", "panda", 1).planner
+    assert first._kinematics == other._kinematics  # the objects moved, the arm did not
+    assert world_factory("tin_upright", "ur5e").planner._kinematics != first._kinematics
+    T = _targets(world_factory("tin_upright", "panda", 0))["above the tin"]
+    fresh = first._solve_from(first.home_q, T)
+    solves = qp_solves[0]
+    kept = other._solve_from(other.home_q, T)
+    assert qp_solves[0] == solves and np.array_equal(kept, fresh)
+    kept[0] += 1.0  # the caller's copy
+    assert np.array_equal(other._solve_from(other.home_q, T), fresh)
+    motion._SOLVES.clear()
+    assert np.array_equal(other._solve_from(other.home_q, T), fresh) and qp_solves[0] > solves
 
 
 @pytest.mark.slow

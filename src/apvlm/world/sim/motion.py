@@ -14,6 +14,9 @@ planner only says what would happen.
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import daqp
@@ -26,6 +29,14 @@ from apvlm.core.geometry import make_transform, matrix_to_quat, path_length, rot
 from apvlm.world.sim.builder import WRIST_SITE, BuiltModel
 
 __all__ = ["IKResult", "Plan", "MotionPlanner"]
+
+_SOLVES: OrderedDict[bytes, np.ndarray] = OrderedDict()
+_SOLVES_SIZE = 4096
+"""IK solves a process keeps (see :meth:`MotionPlanner._solve_from`), the most recently used: a
+sweep's worlds of one robot plan the same targets from the same seeds again and again (the
+methods of a trial share its reference views; a check and the move that follows it share their
+first two seeds); about 70 bytes of key and a configuration each."""
+_SOLVES_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -121,6 +132,7 @@ class MotionPlanner:
         self._geom_names = [self._geom_name(g) for g in range(self.model.ngeom)]
         self._apply_fixed(self.home_q)
         self._camera_geom, self._unavoidable_depth = self._camera_rigid_geoms()
+        self._kinematics = self._kinematics_digest()
         self._cylinder = self._shoulder_cylinder()
 
     def _shoulder_cylinder(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float] | None:
@@ -182,6 +194,44 @@ class MotionPlanner:
         shoulder, axis, offset, wrist_in_cam, slack = self._cylinder
         wrist = T_base_cam[:3, :3] @ wrist_in_cam + T_base_cam[:3, 3] - shoulder
         return float(np.linalg.norm(wrist - np.dot(wrist, axis) * axis)) < offset - slack
+
+    def _kinematics_digest(self) -> bytes:
+        """A digest of everything an IK solve reads but its seed and target: the arm's bodies,
+        joints and camera site in the model (not the objects: IK ignores them), and the planner's
+        settings that it uses."""
+        model = self.model
+        bodies = np.array(sorted(self.built.robot_bodies))
+        joints = np.flatnonzero(np.isin(model.jnt_bodyid, bodies))
+        h = hashlib.sha256(
+            f"{model.nq}|{model.nv}|{self._site}|{self.max_iterations}|{self.position_tolerance}|{self.orientation_tolerance}|{sorted(self.built.fixed_qpos.items())}".encode()
+        )
+        for array in (
+            *(
+                getattr(model, f"body_{a}")[bodies]
+                for a in (
+                    "parentid",
+                    "rootid",
+                    "pos",
+                    "quat",
+                    "ipos",
+                    "iquat",
+                    "mass",
+                    "inertia",
+                    "jntadr",
+                    "jntnum",
+                    "dofadr",
+                    "dofnum",
+                )
+            ),
+            *(
+                getattr(model, f"jnt_{a}")[joints]
+                for a in ("type", "qposadr", "dofadr", "bodyid", "pos", "axis", "range", "limited")
+            ),
+            *(getattr(model, f"site_{a}")[self._site] for a in ("bodyid", "pos", "quat")),
+            model.qpos0,
+        ):
+            h.update(np.ascontiguousarray(array).tobytes())
+        return h.digest()
 
     def _rigid_root(self, body: int) -> int:
         """The topmost body of the rigid group holding ``body``: joined to it by no arm joint
@@ -282,14 +332,31 @@ class MotionPlanner:
         A step depends on the configuration alone, so once a step comes back to a configuration
         already visited (bit for bit), the steps cycle from there (stuck at a joint limit or in a
         local minimum): the configuration the last step would reach is read off the cycle.
+
+        The answer depends on the seed, the target, ``iterations`` and the arm's kinematics alone
+        (:meth:`_kinematics_digest`), so a solve made before, by any planner of the process on
+        the same arm, is answered from :data:`_SOLVES`.
         """
+        n = iterations or self.max_iterations
+        key = b"".join(
+            (
+                self._kinematics,
+                seed.tobytes(),
+                np.ascontiguousarray(T_target, dtype=float).tobytes(),
+                n.to_bytes(4, "little"),
+            )
+        )
+        with _SOLVES_LOCK:
+            known = _SOLVES.get(key)
+            if known is not None:
+                _SOLVES.move_to_end(key)
+                return known.copy()
         self._configuration.update(seed.copy())
         self._task.set_target(
             mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T_target[:3, :3])), T_target[:3, 3])
         )
         self._posture.set_target(seed)
         dt = 0.2
-        n = iterations or self.max_iterations
         q = self._configuration.q
         visited = {q.tobytes(): 0}
         path = [q]  # path[i]: the configuration after i steps
@@ -303,7 +370,12 @@ class MotionPlanner:
                 q = path[first + (n - first) % (i - first)]
                 break
             path.append(q)
-        return self._apply_fixed(q.copy())
+        q = self._apply_fixed(q.copy())
+        with _SOLVES_LOCK:
+            _SOLVES[key] = q.copy()
+            while len(_SOLVES) > _SOLVES_SIZE:
+                _SOLVES.popitem(last=False)
+        return q
 
     def _velocity(self, dt: float) -> np.ndarray:
         """One IK step's joint velocity: what ``mink.solve_ik(configuration, [task, posture], dt,
@@ -342,10 +414,10 @@ class MotionPlanner:
     def _converged(self, T_target: np.ndarray) -> bool:
         """The camera at the IK's configuration is within a fifth of the tolerances of ``T_target``
         (read from the kinematics the configuration's last update computed)."""
-        data = self._configuration.data  # the camera pose as camera_pose gives it
-        T = make_transform(data.site_xmat[self._site].reshape(3, 3), data.site_xpos[self._site])
-        if not float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])) < 0.2 * self.position_tolerance:
+        data = self._configuration.data
+        if not float(np.linalg.norm(data.site_xpos[self._site] - T_target[:3, 3])) < 0.2 * self.position_tolerance:
             return False  # far: the orientation need not be computed
+        T = make_transform(data.site_xmat[self._site].reshape(3, 3), data.site_xpos[self._site])  # as camera_pose
         return rotation_angle(T[:3, :3], T_target[:3, :3]) < 0.2 * self.orientation_tolerance
 
     def solve(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> IKResult:
