@@ -196,40 +196,21 @@ class MotionPlanner:
         return float(np.linalg.norm(wrist - np.dot(wrist, axis) * axis)) < offset - slack
 
     def _kinematics_digest(self) -> bytes:
-        """A digest of everything an IK solve reads but its seed and target: the arm's bodies,
-        joints and camera site in the model (not the objects: IK ignores them), and the planner's
-        settings that it uses."""
+        """A digest of everything an IK solve reads but its seed and target: the arm's bodies, the
+        model's joints and degrees of freedom (all of them: the QP limits every limited joint),
+        the camera site, and the planner's settings that it uses; not the objects' bodies, which
+        IK ignores and a trial's jitter moves."""
         model = self.model
         bodies = np.array(sorted(self.built.robot_bodies))
-        joints = np.flatnonzero(np.isin(model.jnt_bodyid, bodies))
-        h = hashlib.sha256(
-            f"{model.nq}|{model.nv}|{self._site}|{self.max_iterations}|{self.position_tolerance}|{self.orientation_tolerance}|{sorted(self.built.fixed_qpos.items())}".encode()
-        )
-        for array in (
-            *(
-                getattr(model, f"body_{a}")[bodies]
-                for a in (
-                    "parentid",
-                    "rootid",
-                    "pos",
-                    "quat",
-                    "ipos",
-                    "iquat",
-                    "mass",
-                    "inertia",
-                    "jntadr",
-                    "jntnum",
-                    "dofadr",
-                    "dofnum",
-                )
-            ),
-            *(
-                getattr(model, f"jnt_{a}")[joints]
-                for a in ("type", "qposadr", "dofadr", "bodyid", "pos", "axis", "range", "limited")
-            ),
-            *(getattr(model, f"site_{a}")[self._site] for a in ("bodyid", "pos", "quat")),
-            model.qpos0,
-        ):
+        settings = (model.nq, model.nv, self._site, self.position_tolerance, self.orientation_tolerance)
+        h = hashlib.sha256(repr((settings, sorted(self.built.fixed_qpos.items()))).encode())
+        body = ("parentid", "rootid", "pos", "quat", "ipos", "iquat", "mass", "inertia", "jntadr", "jntnum")
+        joint = ("type", "qposadr", "dofadr", "bodyid", "pos", "axis", "range", "limited")
+        arrays = [getattr(model, f"body_{a}")[bodies] for a in (*body, "dofadr", "dofnum")]
+        arrays += [getattr(model, f"jnt_{a}") for a in joint]
+        arrays += [getattr(model, f"dof_{a}") for a in ("bodyid", "jntid", "parentid")]
+        arrays += [getattr(model, f"site_{a}")[self._site] for a in ("bodyid", "pos", "quat")]
+        for array in [*arrays, model.qpos0]:
             h.update(np.ascontiguousarray(array).tobytes())
         return h.digest()
 
