@@ -2,14 +2,17 @@
 
 mink is a local solver, so :class:`MotionPlanner` tries several seeds (the current
 configuration, the home configuration, then seeded random configurations) and accepts a
-solution only when the camera reaches the target within tolerance. Before the search, a target
-that the arm's geometry proves out of reach (see :meth:`MotionPlanner._shoulder_cylinder`) is
-refused without it. Paths are tried in order: the
+solution only when the camera reaches the target within tolerance. Paths are tried in order: the
 straight line in joint space to that solution and the camera's straight line in Cartesian space
 (tracked by IK from the current configuration), the one with the shorter camera path winning;
 then the joint-space path through the home configuration. Each is sampled finely and checked for contacts of the arm (camera housing
 included) with the table and the objects, and for self-contacts. Nothing is executed here: the
 planner only says what would happen.
+
+Before the search, a target that the arm's geometry proves out of reach (see
+:meth:`MotionPlanner._shoulder_cylinder`) is refused without it. A solve from one seed is a pure
+function of the seed, the target and the arm, and the process keeps the last few thousand
+(:data:`_SOLVES`).
 """
 
 from __future__ import annotations
@@ -45,7 +48,8 @@ class IKResult:
 
     Attributes:
         ok: The target was reached within tolerance by a collision-free configuration.
-        q: (nq,) best configuration found (reached or not).
+        q: (nq,) best configuration found (reached or not; the start configuration for a target
+            proved out of reach, which no configuration reaches).
         position_error: Camera position error [m] of ``q``.
         orientation_error: Camera orientation error [rad] of ``q``.
         reason: Why it failed (``unreachable``, ``collision: <geoms>``), ``None`` when ok.
