@@ -122,7 +122,9 @@ class MotionPlanner:
         self._task = mink.FrameTask(WRIST_SITE, "site", position_cost=1.0, orientation_cost=0.3, lm_damping=1e-3)
         self._posture = mink.PostureTask(self.model, cost=1e-3)
         self._limit = mink.ConfigurationLimit(self.model)
-        assert self._limit.projection_matrix is not None  # every arm joint is limited
+        ball = (self.model.jnt_type == mujoco.mjtJoint.mjJNT_BALL) & (self.model.jnt_limited != 0)
+        if self._limit.projection_matrix is None or np.any(ball):  # _velocity builds the hinge and slide rows
+            raise ApvlmError("the planner needs limited arm joints and no limited ball joint in the model")
         self._limit_G = np.vstack([self._limit.projection_matrix, -self._limit.projection_matrix])
         self._posture_jacobian = self._posture.cost[:, None] * np.eye(self.model.nv)  # weighted, as mink's
         self._diagonal = np.diag_indices(self.model.nv)
