@@ -1,5 +1,6 @@
 """The motion planner: a refusal always says why, and its short cuts give the exhaustive answers."""
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -7,7 +8,16 @@ import pytest
 
 from apvlm.core.errors import ApvlmError
 from apvlm.core.geometry import look_down_rotation, make_transform, matrix_to_quat
+from apvlm.world.sim import motion
 from apvlm.world.sim.motion import IKResult, MotionPlanner
+
+
+@pytest.fixture(autouse=True)
+def _no_solves_kept():
+    """Every test solves afresh (the counts of QP solves would otherwise depend on the order)."""
+    motion._SOLVES.clear()
+    yield
+    motion._SOLVES.clear()
 
 
 def test_an_ik_result_has_a_reason_exactly_when_it_failed():
@@ -22,16 +32,52 @@ def test_an_ik_result_has_a_reason_exactly_when_it_failed():
 
 @pytest.fixture
 def qp_solves(monkeypatch):
-    """Counts mink's QP solves (one per IK step)."""
+    """Counts the QP solves (one per IK step)."""
     count = [0]
-    solve_ik = mink.solve_ik
+    solve = daqp.solve
 
     def counting(*args, **kwargs):
         count[0] += 1
-        return solve_ik(*args, **kwargs)
+        return solve(*args, **kwargs)
 
-    monkeypatch.setattr(mink, "solve_ik", counting)
+    monkeypatch.setattr(daqp, "solve", counting)
     return count
+
+
+@pytest.mark.parametrize("robot", ["panda", "ur5e"])
+def test_an_ik_step_gives_minks_velocity_to_the_bit(world_factory, robot):
+    planner = world_factory("tin_upright", robot).planner
+    rng = np.random.default_rng(11)
+    for T in _near_the_base(100, seed=12):
+        q, target = planner.home_q.copy(), planner.home_q.copy()
+        arm = rng.uniform(planner._joint_lo, planner._joint_hi)
+        at = rng.integers(3, size=len(arm))  # some joints at a limit: the QP's constraints bind
+        q[planner.built.qpos_ids] = np.where(at == 0, planner._joint_lo, np.where(at == 1, planner._joint_hi, arm))
+        target[planner.built.qpos_ids] = rng.uniform(planner._joint_lo, planner._joint_hi)
+        planner._configuration.update(q)
+        planner._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T[:3, :3])), T[:3, 3]))
+        planner._posture.set_target(target)
+        expected = mink.solve_ik(
+            planner._configuration,
+            [planner._task, planner._posture],
+            0.2,
+            "daqp",
+            damping=1e-4,
+            limits=[planner._limit],
+        )
+        assert np.array_equal(planner._velocity(0.2), expected)
+
+
+def _near_the_base(n: int, seed: int) -> list[np.ndarray]:
+    """``n`` camera poses around the arm's base, some of them out of reach: positions within 0.3 m
+    of the base axis and up to 0.6 m high, orientations looking down with up to 0.6 rad of tilt."""
+    rng = np.random.default_rng(seed)
+    poses = []
+    for _ in range(n):
+        tilt_x, tilt_y = rng.uniform(-0.6, 0.6, size=2)
+        position = [*rng.uniform(-0.3, 0.3, size=2), rng.uniform(0.05, 0.6)]
+        poses.append(make_transform(look_down_rotation(rot_x_rad=tilt_x, rot_y_rad=tilt_y), position))
+    return poses
 
 
 def _exhaustive(planner: MotionPlanner, monkeypatch) -> None:
@@ -69,6 +115,67 @@ def test_solve_gives_the_exhaustive_answer_and_leaves_the_random_stream_where_it
         assert fast_rng.bit_generator.state == slow_rng.bit_generator.state, name  # later plans see the same seeds
 
 
+def test_the_ur5e_wrist_point_never_comes_nearer_to_the_base_axis_than_the_shoulder_offset(world_factory):
+    planner = world_factory("tin_upright", "ur5e").planner
+    assert planner._cylinder is not None
+    shoulder, axis, offset, wrist_in_cam, _ = planner._cylinder
+    assert offset == pytest.approx(0.134)  # 0.138 - 0.131 + 0.127 m along the parallel axes (Menagerie)
+    rng = np.random.default_rng(0)
+    for _ in range(500):
+        q = planner.home_q.copy()
+        q[planner.built.qpos_ids] = rng.uniform(planner._joint_lo, planner._joint_hi)
+        T = planner.camera_pose(q)
+        wrist = T[:3, :3] @ wrist_in_cam + T[:3, 3] - shoulder
+        assert np.linalg.norm(wrist - np.dot(wrist, axis) * axis) >= offset - 1e-9
+        assert not planner._out_of_reach(T)  # a pose the arm takes is never proved out of reach
+
+
+def test_the_panda_has_no_shoulder_cylinder(world_factory):
+    assert world_factory("tin_upright", "panda").planner._cylinder is None  # its axes 2-5 are not parallel
+
+
+@pytest.mark.slow
+def test_a_target_proved_out_of_reach_is_refused_without_a_qp_solve_as_the_search_would_refuse_it(
+    world_factory, qp_solves, monkeypatch
+):
+    world = world_factory("tin_upright", "ur5e")
+    planner = world.planner
+    proved = 0
+    for T in _near_the_base(40, seed=5):
+        if not planner._out_of_reach(T):
+            continue
+        proved += 1
+        fast_rng, slow_rng = np.random.default_rng(7), np.random.default_rng(7)
+        before = qp_solves[0]
+        fast = planner.solve(T, q_start=world.q, rng=fast_rng)
+        assert qp_solves[0] == before
+        with monkeypatch.context() as m:
+            m.setattr(planner, "_cylinder", None)  # the search alone
+            slow = planner.solve(T, q_start=world.q, rng=slow_rng)
+        assert fast.reason == slow.reason == "unreachable"
+        assert fast_rng.bit_generator.state == slow_rng.bit_generator.state  # later plans see the same seeds
+        assert np.array_equal(fast.q, world.q)
+        if proved == 8:
+            break
+    assert proved == 8
+
+
+@pytest.mark.slow
+def test_a_solve_kept_from_another_world_of_the_arm_is_the_solve_made_afresh(world_factory, qp_solves):
+    first, other = world_factory("tin_upright", "panda", 0).planner, world_factory("tin_upright", "panda", 1).planner
+    assert first._kinematics == other._kinematics  # the objects moved, the arm did not
+    assert world_factory("tin_upright", "ur5e").planner._kinematics != first._kinematics
+    T = _targets(world_factory("tin_upright", "panda", 0))["above the tin"]
+    fresh = first._solve_from(first.home_q, T)
+    solves = qp_solves[0]
+    kept = other._solve_from(other.home_q, T)
+    assert qp_solves[0] == solves and np.array_equal(kept, fresh)
+    kept[0] += 1.0  # the caller's copy
+    assert np.array_equal(other._solve_from(other.home_q, T), fresh)
+    motion._SOLVES.clear()
+    assert np.array_equal(other._solve_from(other.home_q, T), fresh) and qp_solves[0] > solves
+
+
 @pytest.mark.slow
 def test_a_camera_pose_that_sinks_the_hand_into_the_table_is_refused_at_the_first_seed_reaching_it(
     world_factory, qp_solves, monkeypatch
@@ -100,10 +207,15 @@ def _steps_without_cycles(planner: MotionPlanner, seed: np.ndarray, T: np.ndarra
     planner._posture.set_target(seed)
     for _ in range(planner.max_iterations):
         v = mink.solve_ik(
-            planner._configuration, [planner._task, planner._posture], 0.2, "daqp", damping=1e-4, limits=planner._limits
+            planner._configuration,
+            [planner._task, planner._posture],
+            0.2,
+            "daqp",
+            damping=1e-4,
+            limits=[planner._limit],
         )
         planner._configuration.integrate_inplace(v, 0.2)
-        if planner._converged(planner._configuration.q, T):
+        if planner._converged(T):
             break
     return planner._apply_fixed(planner._configuration.q.copy())
 

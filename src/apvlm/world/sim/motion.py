@@ -8,13 +8,21 @@ straight line in joint space to that solution and the camera's straight line in 
 then the joint-space path through the home configuration. Each is sampled finely and checked for contacts of the arm (camera housing
 included) with the table and the objects, and for self-contacts. Nothing is executed here: the
 planner only says what would happen.
+
+Before the search, a target that the arm's geometry proves out of reach (see
+:meth:`MotionPlanner._shoulder_cylinder`) is refused without it. A solve from one seed is a pure
+function of the seed, the target and the arm, and the process keeps the last few thousand
+(:data:`_SOLVES`).
 """
 
 from __future__ import annotations
 
-import itertools
+import hashlib
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
+import daqp
 import mink
 import mujoco
 import numpy as np
@@ -25,6 +33,14 @@ from apvlm.world.sim.builder import WRIST_SITE, BuiltModel
 
 __all__ = ["IKResult", "Plan", "MotionPlanner"]
 
+_SOLVES: OrderedDict[bytes, np.ndarray] = OrderedDict()
+_SOLVES_SIZE = 4096
+"""IK solves a process keeps (see :meth:`MotionPlanner._solve_from`), the most recently used: a
+sweep's worlds of one robot plan the same targets from the same seeds again and again (the
+methods of a trial share its reference views; a check and the move that follows it share their
+first two seeds); about 70 bytes of key and a configuration each."""
+_SOLVES_LOCK = threading.Lock()
+
 
 @dataclass(frozen=True)
 class IKResult:
@@ -32,7 +48,8 @@ class IKResult:
 
     Attributes:
         ok: The target was reached within tolerance by a collision-free configuration.
-        q: (nq,) best configuration found (reached or not).
+        q: (nq,) best configuration found (reached or not; the start configuration for a target
+            proved out of reach, which no configuration reaches).
         position_error: Camera position error [m] of ``q``.
         orientation_error: Camera orientation error [rad] of ``q``.
         reason: Why it failed (``unreachable``, ``collision: <geoms>``), ``None`` when ok.
@@ -104,7 +121,13 @@ class MotionPlanner:
         self._configuration = mink.Configuration(self.model)
         self._task = mink.FrameTask(WRIST_SITE, "site", position_cost=1.0, orientation_cost=0.3, lm_damping=1e-3)
         self._posture = mink.PostureTask(self.model, cost=1e-3)
-        self._limits = [mink.ConfigurationLimit(self.model)]
+        self._limit = mink.ConfigurationLimit(self.model)
+        ball = (self.model.jnt_type == mujoco.mjtJoint.mjJNT_BALL) & (self.model.jnt_limited != 0)
+        if self._limit.projection_matrix is None or np.any(ball):  # _velocity builds the hinge and slide rows
+            raise ApvlmError("the planner needs limited arm joints and no limited ball joint in the model")
+        self._limit_G = np.vstack([self._limit.projection_matrix, -self._limit.projection_matrix])
+        self._posture_jacobian = self._posture.cost[:, None] * np.eye(self.model.nv)  # weighted, as mink's
+        self._diagonal = np.diag_indices(self.model.nv)
         lo = self.model.jnt_range[:, 0]
         hi = self.model.jnt_range[:, 1]
         self._joint_lo = np.array([lo[self.model.jnt_qposadr.tolist().index(a)] for a in built.qpos_ids])
@@ -115,6 +138,98 @@ class MotionPlanner:
         self._geom_names = [self._geom_name(g) for g in range(self.model.ngeom)]
         self._apply_fixed(self.home_q)
         self._camera_geom, self._unavoidable_depth = self._camera_rigid_geoms()
+        self._kinematics = self._kinematics_digest()
+        self._cylinder = self._shoulder_cylinder()
+
+    def _shoulder_cylinder(self) -> tuple[np.ndarray, np.ndarray, float, np.ndarray, float] | None:
+        """What proves a camera target out of reach on an arm shaped like the UR's, or None.
+
+        Such an arm (n joints, all hinges) has: the axes of joints 1 and 2 meeting at right
+        angles at the shoulder point S; the axes of joints 2 to n-2 parallel; the axes of joints
+        n-1 and n meeting at the wrist point W. W is on the last axis, so the camera pose fixes
+        it; it is on axis n-1 too, so the last two joints do not move it. Joints 2 to n-2 turn
+        about axes parallel to joint 2's, which stays perpendicular to axis 1, so they keep the
+        component of W - S along that axis: a constant offset c whatever the configuration, and W
+        is never nearer to axis 1 than ``|c|``. A configuration within tolerance of the target
+        puts W within ``position_tolerance + orientation_tolerance r`` of where the target puts
+        it (r: W's distance from the camera). These relations between the axes hold in every
+        configuration when they hold in one (each joint moves the later axes rigidly), so they
+        are checked at the home configuration, to 1e-9; 1e-6 m more covers that and rounding.
+
+        Returns:
+            Axis 1's point S and unit direction, ``|c|``, W in the camera frame, and the slack
+            (the tolerances' reach at W, 1e-6 m included) [m]; None when the arm is not so shaped.
+        """
+        model, data = self.model, self._data
+        joints = [self.model.jnt_qposadr.tolist().index(a) for a in self.built.qpos_ids]
+        if len(joints) < 4 or any(model.jnt_type[j] != mujoco.mjtJoint.mjJNT_HINGE for j in joints):
+            return None
+        if self._rigid_root(int(model.site_bodyid[self._site])) != model.jnt_bodyid[joints[-1]]:
+            return None  # the camera is not rigid to the last joint's body
+        data.qpos[:] = self.home_q
+        mujoco.mj_kinematics(model, data)
+        anchor, axis = data.xanchor[joints], data.xaxis[joints]
+
+        def meet(i: int, k: int) -> np.ndarray | None:  # where axes i and k cross, if they do
+            normal = np.cross(axis[i], axis[k])
+            if np.linalg.norm(normal) < 1e-6:
+                return None  # parallel
+            normal /= np.linalg.norm(normal)
+            if abs(np.dot(anchor[k] - anchor[i], normal)) > 1e-9:
+                return None  # skew: the distance between the axes
+            # the point of axis i on the plane through axis k containing the normal
+            plane = np.cross(axis[k], normal)
+            return anchor[i] + axis[i] * np.dot(anchor[k] - anchor[i], plane) / np.dot(axis[i], plane)
+
+        shoulder, wrist = meet(0, 1), meet(len(joints) - 2, len(joints) - 1)
+        parallel = all(np.linalg.norm(np.cross(axis[1], axis[k])) < 1e-9 for k in range(2, len(joints) - 2))
+        if shoulder is None or wrist is None or not parallel or abs(np.dot(axis[0], axis[1])) > 1e-9:
+            return None
+        offset = abs(float(np.dot(wrist - shoulder, axis[1])))
+        R_cam = data.site_xmat[self._site].reshape(3, 3)
+        wrist_in_cam = R_cam.T @ (wrist - data.site_xpos[self._site])
+        slack = self.position_tolerance + self.orientation_tolerance * float(np.linalg.norm(wrist_in_cam)) + 1e-6
+        return shoulder.copy(), axis[0].copy(), offset, wrist_in_cam, slack
+
+    def _out_of_reach(self, T_base_cam: np.ndarray) -> bool:
+        """True when :meth:`_shoulder_cylinder` proves that no configuration puts the camera within
+        tolerance of ``T_base_cam``, whatever the joint limits: the wrist point W the target
+        fixes is nearer to axis 1 than any configuration can bring it, by more than the slack."""
+        if self._cylinder is None:
+            return False
+        shoulder, axis, offset, wrist_in_cam, slack = self._cylinder
+        wrist = T_base_cam[:3, :3] @ wrist_in_cam + T_base_cam[:3, 3] - shoulder
+        return float(np.linalg.norm(wrist - np.dot(wrist, axis) * axis)) < offset - slack
+
+    def _kinematics_digest(self) -> bytes:
+        """A digest of everything an IK solve reads but its seed and target: the arm's bodies, the
+        model's joints and degrees of freedom (all of them: the QP limits every limited joint),
+        the camera site, and the planner's settings that it uses; not the objects' bodies, which
+        IK ignores and a trial's jitter moves."""
+        model = self.model
+        bodies = np.array(sorted(self.built.robot_bodies))
+        settings = (model.nq, model.nv, self._site, self.position_tolerance, self.orientation_tolerance)
+        h = hashlib.sha256(repr((settings, sorted(self.built.fixed_qpos.items()))).encode())
+        body = ("parentid", "rootid", "pos", "quat", "ipos", "iquat", "mass", "inertia", "jntadr", "jntnum")
+        joint = ("type", "qposadr", "dofadr", "bodyid", "pos", "axis", "range", "limited")
+        arrays = [getattr(model, f"body_{a}")[bodies] for a in (*body, "dofadr", "dofnum")]
+        arrays += [getattr(model, f"jnt_{a}") for a in joint]
+        arrays += [getattr(model, f"dof_{a}") for a in ("bodyid", "jntid", "parentid")]
+        arrays += [getattr(model, f"site_{a}")[self._site] for a in ("bodyid", "pos", "quat")]
+        for array in [*arrays, model.qpos0]:
+            h.update(np.ascontiguousarray(array).tobytes())
+        return h.digest()
+
+    def _rigid_root(self, body: int) -> int:
+        """The topmost body of the rigid group holding ``body``: joined to it by no arm joint
+        (welded, or moved only by joints held by ``fixed_qpos``)."""
+        model = self.model
+        while body != 0:
+            joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
+            if not all(int(model.jnt_qposadr[j]) in self.built.fixed_qpos for j in joints):
+                break  # a joint that moves it relative to its parent
+            body = int(model.body_parentid[body])
+        return body
 
     def _camera_rigid_geoms(self) -> tuple[np.ndarray, float]:
         """The geoms rigidly attached to the camera, and how deep they must sink into the table or
@@ -132,18 +247,8 @@ class MotionPlanner:
             A (ngeom,) mask of the attached geoms, and that depth [m].
         """
         model = self.model
-
-        def held(body: int) -> bool:  # moves with its parent
-            joints = range(model.body_jntadr[body], model.body_jntadr[body] + model.body_jntnum[body])
-            return all(int(model.jnt_qposadr[j]) in self.built.fixed_qpos for j in joints)
-
-        def root(body: int) -> int:  # the topmost body of the rigid group holding ``body``
-            while body != 0 and held(body):
-                body = int(model.body_parentid[body])
-            return body
-
-        top = root(int(model.site_bodyid[self._site]))
-        bodies = [b for b in range(1, model.nbody) if root(b) == top]
+        top = self._rigid_root(int(model.site_bodyid[self._site]))
+        bodies = [b for b in range(1, model.nbody) if self._rigid_root(b) == top]
         geom = np.isin(model.geom_bodyid, bodies) & ((model.geom_contype != 0) | (model.geom_conaffinity != 0))
         self._data.qpos[:] = self.home_q
         mujoco.mj_kinematics(model, self._data)
@@ -214,46 +319,110 @@ class MotionPlanner:
         A step depends on the configuration alone, so once a step comes back to a configuration
         already visited (bit for bit), the steps cycle from there (stuck at a joint limit or in a
         local minimum): the configuration the last step would reach is read off the cycle.
+
+        The answer depends on the seed, the target, ``iterations`` and the arm's kinematics alone
+        (:meth:`_kinematics_digest`), so a solve made before, by any planner of the process on
+        the same arm, is answered from :data:`_SOLVES`.
         """
+        n = iterations or self.max_iterations
+        key = b"".join(
+            (
+                self._kinematics,
+                seed.tobytes(),
+                np.ascontiguousarray(T_target, dtype=float).tobytes(),
+                n.to_bytes(4, "little"),
+            )
+        )
+        with _SOLVES_LOCK:
+            known = _SOLVES.get(key)
+            if known is not None:
+                _SOLVES.move_to_end(key)
+                return known.copy()
         self._configuration.update(seed.copy())
         self._task.set_target(
             mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T_target[:3, :3])), T_target[:3, 3])
         )
         self._posture.set_target(seed)
         dt = 0.2
-        n = iterations or self.max_iterations
         q = self._configuration.q
         visited = {q.tobytes(): 0}
         path = [q]  # path[i]: the configuration after i steps
         for i in range(1, n + 1):
-            velocity = mink.solve_ik(
-                self._configuration, [self._task, self._posture], dt, "daqp", damping=1e-4, limits=self._limits
-            )
-            self._configuration.integrate_inplace(velocity, dt)
+            self._configuration.integrate_inplace(self._velocity(dt), dt)
             q = self._configuration.q
-            if self._converged(q, T_target):
+            if self._converged(T_target):
                 break
             first = visited.setdefault(q.tobytes(), i)
             if first != i:  # the steps from ``first`` repeat with period i - first
                 q = path[first + (n - first) % (i - first)]
                 break
             path.append(q)
-        return self._apply_fixed(q.copy())
+        q = self._apply_fixed(q.copy())
+        with _SOLVES_LOCK:
+            _SOLVES[key] = q.copy()
+            while len(_SOLVES) > _SOLVES_SIZE:
+                _SOLVES.popitem(last=False)
+        return q
 
-    def _converged(self, q: np.ndarray, T_target: np.ndarray) -> bool:
-        """The camera at ``q`` is within a fifth of the tolerances of ``T_target``."""
-        T = self.camera_pose(q)
-        if not float(np.linalg.norm(T[:3, 3] - T_target[:3, 3])) < 0.2 * self.position_tolerance:
+    def _velocity(self, dt: float) -> np.ndarray:
+        """One IK step's joint velocity: what ``mink.solve_ik(configuration, [task, posture], dt,
+        "daqp", damping=1e-4, limits=[limit])`` returns, computed by the same operations in the
+        same order (so to the bit), without the glue that made up three quarters of its time
+        (its limit check only logs; qpsolvers' problem checks and copies; the constant limit
+        matrix and posture Jacobian rebuilt at every step).
+
+        Raises:
+            mink.NoSolutionFound: The QP has no solution (as from ``mink.solve_ik``).
+        """
+        configuration, limit, posture = self._configuration, self._limit, self._posture
+        frame_jacobian, frame_error, frame_mu = self._task.compute_qp_residual(configuration)
+        posture_error = posture.cost * (-posture.gain * posture.compute_error(configuration))  # _weighted_residual
+        posture_mu = posture.lm_damping * float(posture_error @ posture_error)
+        W = np.vstack([frame_jacobian, self._posture_jacobian])  # mink's _compute_qp_objective
+        H = W.T @ W
+        c = -(np.concatenate([frame_error, posture_error]) @ W)
+        mu = 0.0
+        mu += frame_mu
+        mu += posture_mu
+        H[self._diagonal] += 1e-4 + mu
+        q = configuration.q  # mink's ConfigurationLimit.compute_qp_inequalities
+        to_upper, from_lower = np.empty(self.model.nv), np.empty(self.model.nv)
+        mujoco.mj_differentiatePos(m=self.model, qvel=to_upper, dt=1.0, qpos1=q, qpos2=limit.upper)
+        mujoco.mj_differentiatePos(m=self.model, qvel=from_lower, dt=1.0, qpos1=limit.lower, qpos2=q)
+        h = np.hstack([limit.gain * to_upper[limit.indices], limit.gain * from_lower[limit.indices]])
+        # qpsolvers' daqp_solve_problem; fresh arrays, as there, in case daqp writes into them
+        lower, sense = np.full(len(h), -1e30), np.zeros(len(h), dtype=np.intc)
+        x, _, exitflag, _ = daqp.solve(H, c, self._limit_G.copy(), h, lower, sense, primal_start=None)
+        if not exitflag > 0:
+            raise mink.NoSolutionFound("daqp")
+        velocity: np.ndarray = x / dt
+        return velocity
+
+    def _converged(self, T_target: np.ndarray) -> bool:
+        """The camera at the IK's configuration is within a fifth of the tolerances of ``T_target``
+        (read from the kinematics the configuration's last update computed)."""
+        data = self._configuration.data
+        if not float(np.linalg.norm(data.site_xpos[self._site] - T_target[:3, 3])) < 0.2 * self.position_tolerance:
             return False  # far: the orientation need not be computed
+        T = make_transform(data.site_xmat[self._site].reshape(3, 3), data.site_xpos[self._site])  # as camera_pose
         return rotation_angle(T[:3, :3], T_target[:3, :3]) < 0.2 * self.orientation_tolerance
 
     def solve(self, T_base_cam: np.ndarray, *, q_start: np.ndarray, rng: np.random.Generator | None = None) -> IKResult:
         """A collision-free configuration putting the camera at ``T_base_cam``, or why not.
 
         Among the seeds that reach the target, the one closest to ``q_start`` in joint space wins.
-        Random seeds come from ``rng`` (a fixed default keeps results repeatable).
+        Random seeds come from ``rng`` (a fixed default keeps results repeatable). A target proved
+        out of reach (:meth:`_out_of_reach`) is refused at once, with ``q_start`` as the best
+        configuration (the search it spares would have failed and given its best attempt).
         """
         rng = rng if rng is not None else np.random.default_rng(0)
+        if self._out_of_reach(T_base_cam):
+            # draw the seeds of the random restarts that an unreachable target runs, as solving
+            # them would: rng's later users (the episode's next plans) see the same stream
+            rng.uniform(self._joint_lo, self._joint_hi, size=(self.seeds, len(self._joint_lo)))
+            q = q_start.copy()
+            pe, oe = self._errors(q, T_base_cam)
+            return IKResult(False, q, pe, oe, "unreachable")
         best: IKResult | None = None
         reached: list[IKResult] = []
         restarts = 2 + 3 * self.seeds
@@ -328,7 +497,6 @@ class MotionPlanner:
             return Plan(True, direct, None, ik)
         cartesian = self._cartesian_path(q_start, T_base_cam)
         candidates = [p for p in ([] if hits else [direct]) + [cartesian] if p is not None]
-        candidates = [p for p in candidates if p is direct or not self._first_collision(p)]
         if candidates:  # the shorter camera path wins: the joint line can swing the camera far
             best = min(candidates, key=self._camera_travel)
             return Plan(True, best, None, ik)
@@ -341,14 +509,16 @@ class MotionPlanner:
         return path_length(np.array([self.camera_pose(q)[:3, 3] for q in path]))
 
     def _cartesian_path(self, q_start: np.ndarray, T_goal: np.ndarray) -> np.ndarray | None:
-        """Joint path tracking the camera's straight line (and slerp) to ``T_goal``; None if lost."""
+        """Collision-free joint path tracking the camera's straight line (and slerp) to ``T_goal``;
+        None if lost or in collision, found out segment by segment as the IK tracks the line (a
+        colliding path stops at its first colliding segment)."""
         T_start = self.camera_pose(q_start)
         distance = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
         angle = rotation_angle(T_start[:3, :3], T_goal[:3, :3])
         n = max(2, int(np.ceil(max(distance / 0.01, angle / np.deg2rad(2.0)))))
         q_start_rot = mink.SO3.from_matrix(T_start[:3, :3])
         delta = (q_start_rot.inverse() @ mink.SO3.from_matrix(T_goal[:3, :3])).log()
-        path = [q_start]
+        path, segments = [q_start], []
         for s in np.linspace(0.0, 1.0, n + 1)[1:]:
             R = (q_start_rot @ mink.SO3.exp(s * delta)).as_matrix()
             T = make_transform(R, (1 - s) * T_start[:3, 3] + s * T_goal[:3, 3])
@@ -358,8 +528,12 @@ class MotionPlanner:
                 return None
             if np.max(np.abs(q - path[-1])) > 0.3:  # a jump: IK switched branches mid-way
                 return None
+            segment = self._segment(path[-1], q)[:-1]
+            if self._first_collision(segment):
+                return None
             path.append(q)
+            segments.append(segment)
         pe, oe = self._errors(path[-1], T_goal)
-        if pe > self.position_tolerance or oe > self.orientation_tolerance:
+        if pe > self.position_tolerance or oe > self.orientation_tolerance or self.contacts(path[-1]):
             return None
-        return np.vstack([self._segment(a, b)[:-1] for a, b in itertools.pairwise(path)] + [path[-1][None]])
+        return np.vstack([*segments, path[-1][None]])
