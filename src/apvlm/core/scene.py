@@ -31,13 +31,16 @@ from typing import Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, ValidationError, field_validator, model_validator
 
+from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.errors import SceneError
 from apvlm.core.scene_rules import SIZE_RANGE_M, layout_problem
 from apvlm.core.text import not_utf8
 
 __all__ = [
     "CONTAINER_KINDS",
+    "GEOMETRIC_KINDS",
     "OBJECT_KINDS",
+    "TABLE_SURFACES",
     "Goal",
     "Jitter",
     "SceneObject",
@@ -49,9 +52,16 @@ __all__ = [
 ContainerKind = Literal["mug", "cup", "tin", "bowl"]
 ContentKind = Literal["ball", "strawberry", "lego", "cube"]
 DistractorKind = Literal["box", "cylinder"]
-ObjectKind = Literal[ContainerKind, ContentKind, DistractorKind]
-CONTAINER_KINDS: tuple[str, ...] = get_args(ContainerKind)
-OBJECT_KINDS: tuple[str, ...] = get_args(ObjectKind)
+GEOMETRIC_KINDS: tuple[str, ...] = (*get_args(ContainerKind), *get_args(ContentKind), *get_args(DistractorKind))
+"""The kinds built from plain primitives, in one flat colour each (the paper scenes' kinds)."""
+OBJECT_KINDS: tuple[str, ...] = (*GEOMETRIC_KINDS, *CATALOGUE)
+"""Every kind a scene file may name: the geometric ones, then the catalogue's (:mod:`apvlm.core.catalogue`)."""
+CONTAINER_KINDS: tuple[str, ...] = (
+    *get_args(ContainerKind),
+    *(k.name for k in CATALOGUE.values() if k.role == "container"),
+)
+TABLE_SURFACES: tuple[str, ...] = ("plain", "wood", "cloth")
+"""The table tops a scene may stand on: one flat colour (the paper scenes'), wood grain, or a woven cloth."""
 
 # Size keys each kind takes, with defaults [m].
 SIZE_DEFAULTS: dict[str, dict[str, float]] = {
@@ -65,6 +75,7 @@ SIZE_DEFAULTS: dict[str, dict[str, float]] = {
     "cube": {"edge": 0.025},
     "box": {"x": 0.08, "y": 0.05, "z": 0.05},
     "cylinder": {"radius": 0.03, "height": 0.10},
+    **{k.name: k.size for k in CATALOGUE.values()},
 }
 
 _Vec3 = tuple[FiniteFloat, FiniteFloat, FiniteFloat]
@@ -78,13 +89,24 @@ class SceneObject(_Strict):
     """One object on the table (docs/scene-format.md describes the fields)."""
 
     name: str = Field(min_length=1)
-    kind: ObjectKind
+    kind: str
     pos: _Vec3 = (0.0, 0.0, 0.0)
     euler_deg: _Vec3 = (0.0, 0.0, 0.0)
     size: dict[str, FiniteFloat] = Field(default_factory=dict)
     rgba: tuple[float, float, float, float] | None = None
+    colour: str | None = None
     inside: str | None = None
     target: bool = False
+
+    @field_validator("kind")
+    @classmethod
+    def _known_kind(cls, value):
+        if value not in SIZE_DEFAULTS:
+            raise ValueError(
+                f"unknown kind {value!r}; the geometric kinds are {list(GEOMETRIC_KINDS)}, "
+                f"the catalogue's {list(CATALOGUE)}"
+            )
+        return value
 
     @field_validator("rgba")
     @classmethod
@@ -95,6 +117,13 @@ class SceneObject(_Strict):
 
     @model_validator(mode="after")
     def _size_keys(self):
+        if self.colour is not None:
+            entry = CATALOGUE.get(self.kind)
+            if entry is None:
+                raise ValueError(f"colour: a {self.kind} has no named colours (give rgba); catalogue kinds have")
+            if self.rgba is not None:
+                raise ValueError("colour: give colour or rgba, not both")
+            entry.colour(self.colour)
         allowed = SIZE_DEFAULTS[self.kind]
         unknown = sorted(set(self.size) - set(allowed))
         if unknown:
@@ -108,6 +137,14 @@ class SceneObject(_Strict):
     def dims(self) -> dict[str, float]:
         """Size with the kind's defaults filled in [m]."""
         return {**SIZE_DEFAULTS[self.kind], **self.size}
+
+    def base_rgba(self) -> tuple[float, float, float, float] | None:
+        """The colour the file asks for: its ``rgba``, or its named ``colour``'s, or the catalogue
+        kind's default colour; None leaves a geometric kind its own colour."""
+        entry = CATALOGUE.get(self.kind)
+        if self.rgba is not None or entry is None:
+            return self.rgba
+        return entry.colour(self.colour).rgba
 
 
 class Goal(_Strict):
@@ -129,11 +166,22 @@ class Scene(_Strict):
 
     name: str = Field(min_length=1)
     query: str = Field(min_length=1)
-    answers: tuple[str, ...] = Field(min_length=1)
+    answers: tuple[str, ...] = ()
     description: str = ""
+    table: Literal["plain", "wood", "cloth"] = "plain"
     objects: tuple[SceneObject, ...] = Field(min_length=1)
     goal: Goal | None = None
     jitter: Jitter = Jitter()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _catalogue_answers(cls, data):
+        """A file without ``answers`` whose target is a catalogue kind takes the catalogue's."""
+        if not isinstance(data, dict) or "answers" in data:
+            return data
+        targets = [o for o in data.get("objects", ()) if isinstance(o, dict) and o.get("target")]
+        entry = CATALOGUE.get(targets[0].get("kind", "")) if len(targets) == 1 else None
+        return {**data, "answers": entry.answers} if entry is not None else data
 
     @model_validator(mode="after")
     def _references(self):
@@ -164,6 +212,10 @@ class Scene(_Strict):
         targets = [o.name for o in self.objects if o.target]
         if len(targets) != 1:
             raise ValueError(f"objects: exactly one object must have target = true (found {len(targets)})")
+        if not self.answers:
+            raise ValueError(
+                "answers: missing; list the accepted answers (a target of a catalogue kind has them by default)"
+            )
         problem = layout_problem(self)
         if problem:
             raise ValueError(problem)

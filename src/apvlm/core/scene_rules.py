@@ -32,10 +32,12 @@ from typing import Protocol
 
 import numpy as np
 
+from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.geometry import euler_xyz_to_matrix
 
 __all__ = [
     "CLEARANCE_M",
+    "CRATE_LID_DEG",
     "Envelope",
     "GOAL_HEIGHT_M",
     "LIFT_M",
@@ -69,6 +71,9 @@ MAX_OBJECTS = 32
 """The most objects a scene holds (MuJoCo renders at most 1000 materials; a table top holds far fewer)."""
 CLEARANCE_M = 0.0015
 """The gap [m] placement leaves between a content object and its container's floor and wall."""
+
+CRATE_LID_DEG = 35.0
+"""How far a ``crate``'s lid stands open [deg], turned up about its hinge on the box's -y top edge."""
 
 _SIDES = 16  # round outlines are circumscribed regular polygons of this many sides
 _YAW_STEP = math.radians(5.0)  # the jitter's turns are sampled at most this far apart
@@ -151,7 +156,16 @@ def _rect(hx: float, hy: float) -> np.ndarray:
 
 
 def envelope(kind: str, d: dict[str, float]) -> Envelope:
-    """The envelope of an object ``kind`` with sizes ``d`` [m] (the kind's defaults filled in)."""
+    """The envelope of an object ``kind`` with sizes ``d`` [m] (the kind's defaults filled in).
+
+    A catalogue kind (:mod:`apvlm.core.catalogue`) has the envelope of its form.
+    """
+    if kind in CATALOGUE:
+        kind = CATALOGUE[kind].form
+    if kind == "crate":  # a box of outer x, y, z with a lid hinged on its -y top edge, open CRATE_LID_DEG
+        x, y, z, t = d["x"], d["y"], d["z"], d["wall"]
+        rise = y * math.sin(math.radians(CRATE_LID_DEG)) + t
+        return Envelope(0.5 * math.hypot(x, y), z, _rect(x / 2, y / 2), z + rise, 1.5 * t, 0.5 * min(x, y) - t)
     if kind in ("mug", "cup", "tin", "bowl"):
         r, h, t = d["radius"], d["height"], d["wall"]
         if kind == "mug":

@@ -1,9 +1,12 @@
 """Compiles a scene and a robot into one MuJoCo model.
 
 The robot's MJCF is the root of the model, so its bodies keep their Menagerie names and its base
-is the world frame (the base frame of docs/frames.md). Added to it: the table (top face at z = 0), the
-nine ArUco marker cards, the scene's objects (static bodies named after the objects), lights
-without shadows (cheaper, and shadows spoil marker detection), the wrist camera with its housing
+is the world frame (the base frame of docs/frames.md). Added to it: the table (top face at z = 0;
+one flat colour, or a wood-grain or cloth texture as the scene's ``table`` says), the
+nine ArUco marker cards, the scene's objects (static bodies named after the objects; a
+catalogue kind's collision primitives in a hidden group, its look in drawn geoms that collide
+with nothing), lights without shadows unless the camera asks for them (:class:`CameraConfig`'s
+``shadows``: they cost several times a render on llvmpipe), the wrist camera with its housing
 and an IK site in OpenCV axes, and one free camera that can be moved anywhere for renders from
 arbitrary poses (fixed baseline views, the oracle's look-ahead).
 """
@@ -25,6 +28,7 @@ from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.perception.marker_layout import MarkerLayout, card_size, marker_image
 from apvlm.world.sim.placement import PlacedObject, Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
+from apvlm.world.sim.textures import cloth, wood_grain
 
 __all__ = [
     "BuiltModel",
@@ -155,6 +159,56 @@ def _object_frame(placed: PlacedObject) -> dict[str, np.ndarray]:
     return {"pos": placed.T_base_obj[:3, 3], "quat": matrix_to_quat(placed.T_base_obj[:3, :3])}
 
 
+DETAIL_GROUP = 2
+"""The geom group of the drawn details of catalogue kinds (:class:`~apvlm.world.sim.objects.Detail`)."""
+COLLISION_GROUP = 3
+"""The geom group of the parts that collide but are not drawn (MuJoCo hides groups 3 to 5 by default)."""
+
+
+def _add_texture(spec: mujoco.MjSpec, name: str, image: np.ndarray) -> None:
+    """A 2D texture from an (H, W, 3) uint8 image, its row 0 at texture coordinate v = 0."""
+    h, w = image.shape[:2]
+    texture = spec.add_texture(name=name, type=mujoco.mjtTexture.mjTEXTURE_2D, width=w, height=h, nchannel=3)
+    texture.data = np.ascontiguousarray(image).tobytes()
+
+
+def _add_details(spec: mujoco.MjSpec, body: mujoco.MjsBody, placed: PlacedObject) -> None:
+    """The drawn, non-colliding geoms of a catalogue kind, with their materials and meshes."""
+    name = placed.spec.name
+    for look in placed.shape.looks:
+        material = spec.add_material(
+            name=f"{name}/{look.name}",
+            rgba=list(look.rgba),
+            specular=look.specular,
+            shininess=look.shininess,
+            reflectance=0.0,
+        )
+        if look.texture is not None:
+            _add_texture(spec, f"{name}/{look.name}", look.texture)
+            material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = f"{name}/{look.name}"
+            material.texrepeat = list(look.repeat)
+    for k, detail in enumerate(placed.shape.details):
+        common = {"name": f"{name}/d{k}", "material": f"{name}/{detail.look}", "contype": 0, "conaffinity": 0}
+        if detail.mesh is not None:
+            mesh = spec.add_mesh(name=f"{name}/m{k}")
+            mesh.uservert = detail.mesh.vertices.ravel().tolist()
+            mesh.userface = detail.mesh.faces.ravel().tolist()
+            if detail.mesh.texcoords is not None:
+                mesh.usertexcoord = detail.mesh.texcoords.ravel().tolist()
+            mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+            body.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh.name, group=DETAIL_GROUP, **common)
+        else:
+            size = list(detail.size) + [0.0] * (3 - len(detail.size))
+            body.add_geom(
+                type=_GEOM_TYPES[detail.type],
+                size=size,
+                pos=detail.pos,
+                quat=matrix_to_quat(detail.R),
+                group=DETAIL_GROUP,
+                **common,
+            )
+
+
 def _add_objects(spec: mujoco.MjSpec, placement: Placement) -> None:
     for placed in placement.objects:
         shape = placed.shape
@@ -171,10 +225,16 @@ def _add_objects(spec: mujoco.MjSpec, placement: Placement) -> None:
                 quat=matrix_to_quat(part.R),
                 material=material.name,
                 rgba=list(part.rgba or rgba),  # a geom's own rgba overrides its material's
+                **({} if part.visible else {"group": COLLISION_GROUP}),
             )
+        _add_details(spec, body, placed)
 
 
-def _add_environment(spec: mujoco.MjSpec) -> None:
+TABLE_TEXTURE_M = 0.5
+"""The side [m] of the table top's texture tile (wood: four planks of 12.5 cm; cloth: 64 threads)."""
+
+
+def _add_environment(spec: mujoco.MjSpec, *, table: str, shadows: bool) -> None:
     spec.visual.headlight.ambient = [0.3, 0.3, 0.3]
     spec.visual.headlight.diffuse = [0.2, 0.2, 0.2]
     spec.visual.headlight.specular = [0.05, 0.05, 0.05]
@@ -187,9 +247,17 @@ def _add_environment(spec: mujoco.MjSpec) -> None:
             pos=[0.0, 0.0, 2.0],
             diffuse=[0.3, 0.3, 0.3],
             specular=[0.1, 0.1, 0.1],
-            castshadow=False,
+            castshadow=shadows,
+            bulbradius=0.08,  # a soft shadow's penumbra, as from a lamp of that size
         )
-    spec.add_material(name="table", rgba=list(TABLE.rgba), specular=0.1)
+    table_material = spec.add_material(name="table", rgba=list(TABLE.rgba), specular=0.1)
+    if table != "plain":
+        image = wood_grain(512) if table == "wood" else cloth(256)
+        _add_texture(spec, "table", image)
+        table_material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "table"
+        table_material.rgba = [1.0, 1.0, 1.0, 1.0]
+        table_material.texuniform = True
+        table_material.texrepeat = [1.0 / TABLE_TEXTURE_M, 1.0 / TABLE_TEXTURE_M]
     spec.worldbody.add_geom(
         name="table",
         type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -246,10 +314,10 @@ def build_model(
     _fix_meshdir(spec, Path(robot_mjcf), robot)
     _set_offsets(spec, robot)
     spec.modelname = f"apvlm_{robot.name}"
-    spec.visual.global_.offwidth = max(camera.width, 640)
-    spec.visual.global_.offheight = max(camera.height, 480)
-    spec.visual.quality.shadowsize = 0
-    _add_environment(spec)
+    spec.visual.global_.offwidth = max(camera.width * camera.supersample, 640)
+    spec.visual.global_.offheight = max(camera.height * camera.supersample, 480)
+    spec.visual.quality.shadowsize = 4096 if camera.shadows else 0
+    _add_environment(spec, table=placement.table, shadows=camera.shadows)
     _add_markers(spec, markers)
     _add_objects(spec, placement)
     _add_wrist_camera(spec, robot, camera)

@@ -15,10 +15,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.geometry import rot_y, rot_z
 from apvlm.core.scene_rules import envelope
 
-__all__ = ["Part", "ObjectShape", "make_shape", "support_min_z"]
+__all__ = ["Built", "Detail", "Look", "Mesh", "Part", "ObjectShape", "align_z", "geometric_parts", "make_shape", "support_min_z"]
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,9 @@ class Part:
         pos: (3,) centre in [m].
         R: (3, 3) orientation.
         rgba: Colour; ``None`` takes the object's colour.
+        visible: Whether it is drawn; a catalogue kind's collision primitives are not (its
+            :class:`Detail` geoms show what it looks like), so the planner checks a few
+            primitives while the renders show the detail.
     """
 
     type: str
@@ -38,6 +42,64 @@ class Part:
     pos: np.ndarray
     R: np.ndarray = field(default_factory=lambda: np.eye(3))
     rgba: tuple[float, float, float, float] | None = None
+    visible: bool = True
+
+
+@dataclass(frozen=True, eq=False)
+class Mesh:
+    """A triangle mesh in the object frame, made from arrays.
+
+    Attributes:
+        vertices: (n, 3) positions [m].
+        faces: (m, 3) vertex indices, counter-clockwise seen from outside.
+        texcoords: (n, 2) texture coordinates in [0, 1], or None.
+    """
+
+    vertices: np.ndarray
+    faces: np.ndarray
+    texcoords: np.ndarray | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Look:
+    """A material of an object's details: a colour, a finish and, maybe, a texture.
+
+    Attributes:
+        name: Unique within the object.
+        rgba: Colour (multiplies the texture).
+        texture: (H, W, 3) uint8 image, or None for a plain colour.
+        repeat: How often the texture repeats over a mesh's texture coordinates (u, v).
+        specular, shininess, reflectance: MuJoCo material finish, each in [0, 1].
+    """
+
+    name: str
+    rgba: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    texture: np.ndarray | None = None
+    repeat: tuple[float, float] = (1.0, 1.0)
+    specular: float = 0.3
+    shininess: float = 0.5
+    reflectance: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class Detail:
+    """A drawn geom that nothing collides with: a mesh, or a primitive, in a :class:`Look`.
+
+    Attributes:
+        look: The name of the object's look it wears.
+        mesh: The mesh, for a mesh geom; else None.
+        type: The primitive's MuJoCo type name when ``mesh`` is None.
+        size: The primitive's MuJoCo size [m].
+        pos: (3,) centre [m] of a primitive (a mesh's vertices are in the object frame).
+        R: (3, 3) orientation of a primitive.
+    """
+
+    look: str
+    mesh: Mesh | None = None
+    type: str = "mesh"
+    size: tuple[float, ...] = ()
+    pos: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    R: np.ndarray = field(default_factory=lambda: np.eye(3))
 
 
 @dataclass(frozen=True)
@@ -53,6 +115,8 @@ class ObjectShape:
         half_height: Half of the object's height when resting [m].
         footprint_radius: Radius of the smallest vertical cylinder holding the object [m].
         specular: Material specularity (high for the metal tin).
+        details: Drawn geoms that do not collide (a catalogue kind's look).
+        looks: The materials of the details.
     """
 
     parts: tuple[Part, ...]
@@ -63,15 +127,19 @@ class ObjectShape:
     half_height: float = 0.0
     footprint_radius: float = 0.0
     specular: float = 0.3
+    details: tuple[Detail, ...] = ()
+    looks: tuple[Look, ...] = ()
 
 
 @dataclass(frozen=True)
-class _Built:
-    """What a kind's builder makes: the parts, the default colour and the specularity."""
+class Built:
+    """What a kind's builder makes: the parts, the default colour, the specularity and the look."""
 
     parts: tuple[Part, ...]
     rgba: tuple[float, float, float, float]
     specular: float = 0.3
+    details: tuple[Detail, ...] = ()
+    looks: tuple[Look, ...] = ()
 
 
 _SEGMENTS = 32
@@ -96,7 +164,7 @@ def _disc(radius: float, thickness: float, z: float = 0.0) -> Part:
     return Part("cylinder", (radius, 0.5 * thickness), np.array([0.0, 0.0, z + 0.5 * thickness]))
 
 
-def _mug(d: dict[str, float]) -> _Built:
+def _mug(d: dict[str, float]) -> Built:
     r, h, t = d["radius"], d["height"], d["wall"]
     floor = 1.5 * t
     parts = [_disc(r, floor), *_frustum_wall(r, r, floor, h, t)]
@@ -107,44 +175,44 @@ def _mug(d: dict[str, float]) -> _Built:
     for p, q in itertools.pairwise(points):
         axis = q - p
         length = float(np.linalg.norm(axis))
-        R = _align_z(axis / length)
+        R = align_z(axis / length)
         parts.append(Part("capsule", (0.006, 0.5 * length), 0.5 * (p + q), R))
-    return _Built(tuple(parts), (0.75, 0.12, 0.10, 1.0))
+    return Built(tuple(parts), (0.75, 0.12, 0.10, 1.0))
 
 
-def _cup(d: dict[str, float]) -> _Built:
+def _cup(d: dict[str, float]) -> Built:
     r, h, t = d["radius"], d["height"], d["wall"]
     rb = 0.78 * r
     floor = 1.5 * t
     parts = [_disc(rb, floor), *_frustum_wall(rb, r, floor, h, t)]
-    return _Built(tuple(parts), (0.20, 0.45, 0.80, 1.0))
+    return Built(tuple(parts), (0.20, 0.45, 0.80, 1.0))
 
 
-def _tin(d: dict[str, float]) -> _Built:
+def _tin(d: dict[str, float]) -> Built:
     r, h, t = d["radius"], d["height"], d["wall"]
     floor = 2 * t
     parts = [_disc(r, floor), *_frustum_wall(r, r, floor, h, t)]
     # A rolled rim, as on a real tin can.
     parts.append(Part("cylinder", (r + 0.001, 0.002), np.array([0.0, 0.0, floor + 0.002])))
-    return _Built(tuple(parts), (0.72, 0.74, 0.78, 1.0), specular=0.9)
+    return Built(tuple(parts), (0.72, 0.74, 0.78, 1.0), specular=0.9)
 
 
-def _bowl(d: dict[str, float]) -> _Built:
+def _bowl(d: dict[str, float]) -> Built:
     r, h, t = d["radius"], d["height"], d["wall"]
     rb = 0.45 * r
     floor = 1.5 * t
     z_mid = 0.45 * h
     r_mid = 0.85 * r
     parts = [_disc(rb, floor), *_frustum_wall(rb, r_mid, floor, z_mid, t), *_frustum_wall(r_mid, r, z_mid, h, t)]
-    return _Built(tuple(parts), (0.92, 0.90, 0.85, 1.0))
+    return Built(tuple(parts), (0.92, 0.90, 0.85, 1.0))
 
 
-def _ball(d: dict[str, float]) -> _Built:
+def _ball(d: dict[str, float]) -> Built:
     r = d["radius"]
-    return _Built((Part("sphere", (r,), np.array([0.0, 0.0, r])),), (0.96, 0.96, 0.94, 1.0))
+    return Built((Part("sphere", (r,), np.array([0.0, 0.0, r])),), (0.96, 0.96, 0.94, 1.0))
 
 
-def _strawberry(d: dict[str, float]) -> _Built:
+def _strawberry(d: dict[str, float]) -> Built:
     r = d["radius"]
     body_h = 1.25 * r
     parts = [
@@ -158,10 +226,10 @@ def _strawberry(d: dict[str, float]) -> _Built:
         pos = np.array([0.45 * r * np.cos(a), 0.45 * r * np.sin(a), 2 * body_h - 0.1 * r])
         parts.append(Part("ellipsoid", (0.12 * r, 0.25 * r, 0.55 * r), pos, R, green))
     parts.append(Part("cylinder", (0.12 * r, 0.3 * r), np.array([0.0, 0.0, 2 * body_h + 0.2 * r]), rgba=green))
-    return _Built(tuple(parts), (0.85, 0.08, 0.10, 1.0))
+    return Built(tuple(parts), (0.85, 0.08, 0.10, 1.0))
 
 
-def _lego(d: dict[str, float]) -> _Built:
+def _lego(d: dict[str, float]) -> Built:
     x, y, z = d["x"], d["y"], d["z"]
     pitch = y / 2.0
     stud_r, stud_h = 0.3 * pitch, 0.18 * z
@@ -171,22 +239,22 @@ def _lego(d: dict[str, float]) -> _Built:
         for j in range(2):
             pos = np.array([(i + 0.5) * x / nx - x / 2, (j + 0.5) * pitch - y / 2, z + stud_h / 2])
             parts.append(Part("cylinder", (stud_r, stud_h / 2), pos))
-    return _Built(tuple(parts), (0.95, 0.80, 0.05, 1.0))
+    return Built(tuple(parts), (0.95, 0.80, 0.05, 1.0))
 
 
-def _cube(d: dict[str, float]) -> _Built:
+def _cube(d: dict[str, float]) -> Built:
     e = d["edge"]
-    return _Built((Part("box", (e / 2,) * 3, np.array([0.0, 0.0, e / 2])),), (0.1, 0.6, 0.2, 1.0))
+    return Built((Part("box", (e / 2,) * 3, np.array([0.0, 0.0, e / 2])),), (0.1, 0.6, 0.2, 1.0))
 
 
-def _box(d: dict[str, float]) -> _Built:
+def _box(d: dict[str, float]) -> Built:
     x, y, z = d["x"], d["y"], d["z"]
-    return _Built((Part("box", (x / 2, y / 2, z / 2), np.array([0.0, 0.0, z / 2])),), (0.55, 0.40, 0.25, 1.0))
+    return Built((Part("box", (x / 2, y / 2, z / 2), np.array([0.0, 0.0, z / 2])),), (0.55, 0.40, 0.25, 1.0))
 
 
-def _cylinder(d: dict[str, float]) -> _Built:
+def _cylinder(d: dict[str, float]) -> Built:
     r, h = d["radius"], d["height"]
-    return _Built((Part("cylinder", (r, h / 2), np.array([0.0, 0.0, h / 2])),), (0.3, 0.3, 0.35, 1.0))
+    return Built((Part("cylinder", (r, h / 2), np.array([0.0, 0.0, h / 2])),), (0.3, 0.3, 0.35, 1.0))
 
 
 _BUILDERS = {
@@ -203,9 +271,29 @@ _BUILDERS = {
 }
 
 
-def make_shape(kind: str, dims: dict[str, float]) -> ObjectShape:
-    """The procedural shape of an object ``kind`` with sizes ``dims`` [m]: its parts, and its envelope's numbers."""
-    built = _BUILDERS[kind](dims)
+def geometric_parts(kind: str, dims: dict[str, float]) -> tuple[Part, ...]:
+    """The parts of the geometric ``kind`` (not a catalogue kind) with sizes ``dims`` [m]."""
+    return _BUILDERS[kind](dims).parts
+
+
+def make_shape(
+    kind: str, dims: dict[str, float], *, rgba: tuple[float, float, float, float] | None = None
+) -> ObjectShape:
+    """The procedural shape of an object ``kind`` with sizes ``dims`` [m]: its parts, and its envelope's numbers.
+
+    Args:
+        kind: A geometric kind or a catalogue kind (:mod:`apvlm.core.catalogue`).
+        dims: Its sizes, the kind's defaults filled in [m].
+        rgba: A catalogue kind's colour (its textures are shaded from it); None takes its
+            default colour. A geometric kind's colour is set where it is drawn, not here.
+    """
+    entry = CATALOGUE.get(kind)
+    if entry is None:
+        built = _BUILDERS[kind](dims)
+    else:
+        from apvlm.world.sim.catalogue_shapes import build_catalogue_kind
+
+        built = build_catalogue_kind(kind, dims, rgba or entry.colour(None).rgba)
     env = envelope(kind, dims)
     return ObjectShape(
         built.parts,
@@ -216,10 +304,12 @@ def make_shape(kind: str, dims: dict[str, float]) -> ObjectShape:
         half_height=0.5 * env.height,
         footprint_radius=env.radius,
         specular=built.specular,
+        details=built.details,
+        looks=built.looks,
     )
 
 
-def _align_z(axis: np.ndarray) -> np.ndarray:
+def align_z(axis: np.ndarray) -> np.ndarray:
     """A rotation (3, 3) whose z column is the unit vector ``axis``."""
     z = axis / np.linalg.norm(axis)
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])

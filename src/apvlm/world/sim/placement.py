@@ -35,10 +35,12 @@ class PlacedObject:
 
 @dataclass(frozen=True)
 class Placement:
-    """All objects of a scene posed for one trial, and the trial's goal view (the file's, or derived)."""
+    """All objects of a scene posed for one trial, the trial's goal view (the file's, or derived),
+    and the table top they stand on (the scene's ``table``: ``plain``, ``wood`` or ``cloth``)."""
 
     objects: tuple[PlacedObject, ...]
     T_base_goal: np.ndarray
+    table: str = "plain"
 
     def by_name(self, name: str) -> PlacedObject:
         return next(o for o in self.objects if o.spec.name == name)
@@ -86,7 +88,7 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
         scene: The validated scene.
         rng: Trial randomness; ``None`` gives the nominal layout of the file.
     """
-    shapes = {o.name: make_shape(o.kind, o.dims()) for o in scene.objects}
+    shapes = {o.name: make_shape(o.kind, o.dims(), rgba=o.base_rgba()) for o in scene.objects}
     placed: dict[str, PlacedObject] = {}
     group_motion: dict[str, np.ndarray] = {}  # top-level name -> jitter transform about its position
     for obj in scene.objects:
@@ -119,4 +121,4 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
         T_goal = make_transform(euler_xyz_to_matrix(np.deg2rad(scene.goal.euler_deg)), p_goal)
     else:
         T_goal = _derived_goal(placed[target.name], placed[target.inside] if target.inside else None)
-    return Placement(tuple(placed[o.name] for o in scene.objects), T_goal)
+    return Placement(tuple(placed[o.name] for o in scene.objects), T_goal, scene.table)

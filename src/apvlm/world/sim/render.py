@@ -13,6 +13,7 @@ are pixel for pixel those of the full scene: the scene has no shadows and no ref
 
 from __future__ import annotations
 
+import cv2
 import mujoco
 import numpy as np
 
@@ -35,12 +36,20 @@ class SceneRenderer:
     Args:
         model: The compiled model (with the wrist and free cameras of :mod:`builder`).
         width, height: Image size in [px].
+        supersample: Colour images are rendered this many times larger in each direction (by a
+            second renderer) and averaged down to ``width`` x ``height``; depth and segmentation
+            are rendered at their size. The model's offscreen buffer must hold the larger size.
     """
 
-    def __init__(self, model: mujoco.MjModel, *, width: int, height: int) -> None:
+    def __init__(self, model: mujoco.MjModel, *, width: int, height: int, supersample: int = 1) -> None:
         self.model = model
         self.width, self.height = width, height
         self._renderer = mujoco.Renderer(model, height=height, width=width)
+        self._colour = (
+            self._renderer
+            if supersample == 1
+            else mujoco.Renderer(model, height=height * supersample, width=width * supersample)
+        )
         self._free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, FREE_CAMERA)
         self._wrist = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
         self._geom_body = model.geom_bodyid.copy()
@@ -60,6 +69,8 @@ class SceneRenderer:
 
     def close(self) -> None:
         self._renderer.close()
+        if self._colour is not self._renderer:
+            self._colour.close()
 
     def place_free_camera(self, data: mujoco.MjData, T_base_cam: np.ndarray) -> None:
         """Put the free camera at ``T_base_cam`` (4, 4), OpenCV axes."""
@@ -67,14 +78,18 @@ class SceneRenderer:
         self.model.cam_quat[self._free] = matrix_to_quat(opencv_to_mujoco(T_base_cam[:3, :3]))
         mujoco.mj_camlight(self.model, data)
 
-    def _update_scene(self, data: mujoco.MjData, T_base_cam: np.ndarray | None) -> None:
-        """Build the scene from the wrist camera, or from ``T_base_cam``, without the geoms out of view."""
+    def _update_scene(
+        self, data: mujoco.MjData, T_base_cam: np.ndarray | None, renderer: mujoco.Renderer | None = None
+    ) -> None:
+        """Build the scene of ``renderer`` (default: the one of the image's size) from the wrist
+        camera, or from ``T_base_cam``, without the geoms out of view."""
+        renderer = renderer or self._renderer
         if T_base_cam is None:
             camera = self._cameras[self._wrist]
         else:
             self.place_free_camera(data, T_base_cam)
             camera = self._cameras[self._free]
-        scene = self._renderer.scene
+        scene = renderer.scene
         mujoco.mjv_updateCamera(self.model, data, camera, scene)
         # a mono render projects with the average of the scene's two (stereo eye) cameras
         view = mujoco.mjv_averageCamera(scene.camera[0], scene.camera[1])
@@ -83,7 +98,7 @@ class SceneRenderer:
         kept = groups[out].copy()
         groups[out] = _CULLED_GROUP
         try:
-            self._renderer.update_scene(data, camera=camera, scene_option=self._option)
+            renderer.update_scene(data, camera=camera, scene_option=self._option)
         finally:
             groups[out] = kept
 
@@ -117,8 +132,10 @@ class SceneRenderer:
 
     def rgb(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image from the wrist camera, or from ``T_base_cam`` when given."""
-        self._update_scene(data, T_base_cam)
-        return self._renderer.render().copy()
+        self._update_scene(data, T_base_cam, self._colour)
+        if self._colour is self._renderer:
+            return self._renderer.render().copy()
+        return cv2.resize(self._colour.render(), (self.width, self.height), interpolation=cv2.INTER_AREA)
 
     def depth(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W) float32 depth along the optical axis [m]."""

@@ -32,6 +32,12 @@ class CameraConfig:
         mount_euler_deg: Camera orientation (OpenCV axes) in the flange frame, extrinsic xyz [deg];
             the identity looks along the flange's z axis; ``None`` takes the robot's default.
         housing: Half sizes [m] of the camera body behind the lens (x, y, z in camera axes).
+        shadows: Whether the lights cast soft shadows (off: several times cheaper on llvmpipe, and
+            the paper scenes' results were measured without).
+        supersample: Colour images are rendered this many times larger in each direction and
+            averaged down (anti-aliasing of textures and thin edges beyond the 4x multisampling
+            every render has); 1 renders them at their size. Depth and segmentation stay at
+            their size.
     """
 
     width: int = 640
@@ -40,8 +46,12 @@ class CameraConfig:
     mount_pos: tuple[float, float, float] | None = None
     mount_euler_deg: tuple[float, float, float] | None = None
     housing: tuple[float, float, float] = (0.045, 0.0125, 0.0125)
+    shadows: bool = False
+    supersample: int = 1
 
     def __post_init__(self) -> None:
+        if self.supersample not in (1, 2, 3, 4):
+            raise ConfigError(f"camera supersample {self.supersample} must be 1, 2, 3 or 4")
         if not (16 <= self.width <= 4096 and 16 <= self.height <= 4096):
             raise ConfigError(f"camera size {self.width}x{self.height} px is out of range (16..4096)")
         if not 5.0 <= self.fovy_deg <= 150.0:

@@ -93,7 +93,10 @@ class SimWorld:
         pooled = POOL.take(self._kind)
         if pooled is None:
             built = build_model(mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers)
-            pooled = Pooled(built, SceneRenderer(built.model, width=camera.width, height=camera.height))
+            renderer = SceneRenderer(
+                built.model, width=camera.width, height=camera.height, supersample=camera.supersample
+            )
+            pooled = Pooled(built, renderer)
         else:
             pooled.place(self.placement)
         self._pooled: Pooled | None = pooled
