@@ -143,12 +143,12 @@ def _lego_brick(d: dict[str, float], rgba: Rgba) -> Built:
     details = [_prim("plastic", "box", (x / 2, y / 2, z / 2), [0.0, 0.0, z / 2])]
     for i, j in itertools.product(range(nx), range(2)):
         px, py = (i + 0.5) * x / nx - x / 2, (j + 0.5) * pitch - y / 2
-        details.append(_prim("plastic", "cylinder", (stud_r, stud_h / 2), [px, py, z + stud_h / 2]))
-        # the maker's name moulded on each stud: a slightly darker ring on its top
-        details.append(_prim("logo", "cylinder", (0.62 * stud_r, 0.02 * stud_h), [px, py, z + stud_h]))
+        details.append(_prim("plastic", "cylinder", (stud_r, 0.48 * stud_h), [px, py, z + 0.48 * stud_h]))
+        # the maker's name moulded on each stud: a slightly darker disc standing on its top
+        details.append(_prim("logo", "cylinder", (0.62 * stud_r, 0.02 * stud_h), [px, py, z + 0.98 * stud_h]))
     # the seams between the brick's wall and its top, as moulding leaves them
     for sy in (-1, 1):
-        details.append(_prim("seam", "box", (x / 2, 0.004 * y, 0.004 * z), [0.0, sy * 0.498 * y, 0.97 * z]))
+        details.append(_prim("seam", "box", (x / 2, 0.004 * y, 0.004 * z), [0.0, sy * 0.494 * y, 0.97 * z]))
     looks = (
         Look("plastic", rgba, specular=0.7, shininess=0.8),
         Look("logo", _shade(rgba, 0.8), specular=0.7, shininess=0.8),
@@ -287,7 +287,7 @@ def _walnut(d: dict[str, float], rgba: Rgba) -> Built:
     s = np.linspace(0.0, 1.0, 64)
     phi = np.pi * s
     radii = base * np.sin(phi) * (1.0 - 0.12 * s**3)
-    zs = 0.5 * h * (1.0 - np.cos(phi))
+    zs = 0.04 * h + 0.46 * h * (1.0 - np.cos(phi))  # room for the seam's ridge at the poles
     radii[0] = radii[-1] = 0.0
     rng = np.random.default_rng(71)
     waves = rng.normal(size=(14, 3))
@@ -312,7 +312,8 @@ def _screw(d: dict[str, float], rgba: Rgba) -> Built:
     shank = 0.52 * head
     crest = 0.2 * head
     pitch = 0.04 * length
-    a = np.concatenate([[0.0, 0.0, 0.04 * length, 0.12 * length], np.linspace(0.13 * length, 0.86 * length, 150), [length]])
+    face = 0.004 * length  # the head's face, set back for the slot to show in front of it
+    a = np.concatenate([[face, face, 0.04 * length, 0.12 * length], np.linspace(0.13 * length, 0.86 * length, 150), [length]])
     r = np.concatenate([[0.0, head, head, shank], np.full(150, shank), [0.0]])
     r[-2] = shank
 
@@ -329,7 +330,7 @@ def _screw(d: dict[str, float], rgba: Rgba) -> Built:
     details = [_mesh("metal", _lying(body, length, head)), _mesh("metal", _lying(point, length, head))]
     for angle in (0.0, np.pi / 2):  # the cross slot in the head, on its -x face
         R = rot_x(angle)
-        details.append(_prim("slot", "box", (0.003 * length, 0.75 * head, 0.12 * head), [-length / 2 + 0.002 * length, 0.0, head], R))
+        details.append(_prim("slot", "box", (0.003 * length, 0.75 * head, 0.12 * head), [-length / 2 + 0.003 * length, 0.0, head], R))
     looks = (Look("metal", rgba, specular=0.9, shininess=0.8), Look("slot", _shade(rgba, 0.25), specular=0.1))
     collision = Part("cylinder", (head, length / 2), np.array([0.0, 0.0, head]), rot_y(np.pi / 2))
     return Built((_hidden(collision),), rgba, details=tuple(details), looks=looks)
@@ -386,7 +387,7 @@ def _paper_cup(d: dict[str, float], rgba: Rgba) -> Built:
     outer = [(0.0, 0.004), (rb - 0.001, 0.004), (rb, 0.0), (r - 0.0005, h - 0.003), (r + 0.0008, h - 0.0015)]
     inner = [(r, h), (r - t, h - 0.002), (rb - t, floor), (0.0, floor)]
     mesh, corners = _vessel(outer, inner)
-    band = (corners[3] + 0.35 * (corners[4] - corners[3]), corners[3] + 0.8 * (corners[4] - corners[3]))
+    band = (corners[2] + 0.35 * (corners[3] - corners[2]), corners[2] + 0.8 * (corners[3] - corners[2]))
     ink = (0.10, 0.45, 0.40) if rgba[0] > 0.9 else (0.95, 0.93, 0.88)
     img = tx.printed_band(256, base=rgba, ink=ink, band=band, pattern="waves", speckle=0.06)
     img[:, 20:22] = (img[:, 20:22] * 0.8).astype(np.uint8)  # the glued seam up the side
@@ -440,8 +441,7 @@ def _cereal_bowl(d: dict[str, float], rgba: Rgba) -> Built:
     outer = [(0.0, 0.004), (rb - 0.004, 0.004), (rb - 0.003, 0.0), (rb, 0.0), *curve]
     inner_curve = [(max(rb - t, rr - t), max(floor, zz - 0.2 * t)) for rr, zz in reversed(curve)]
     mesh, corners = _vessel(outer, [(r - 0.5 * t, h + 0.5 * t), *inner_curve, (0.0, floor)], segments=72)
-    rim = int(np.searchsorted(corners, corners[4 + len(curve) - 1]))
-    v_rim = corners[min(rim, len(corners) - 1)]
+    v_rim = corners[3 + len(curve)]  # the outside's top
     ink = (0.15, 0.30, 0.65) if sum(rgba[:3]) > 1.5 else (0.95, 0.95, 0.92)
     img = tx.printed_band(256, base=rgba, ink=ink, band=(v_rim - 0.035, v_rim + 0.015), pattern="solid", speckle=0.03)
     look = Look("glaze", (1.0, 1.0, 1.0, 1.0), texture=img, specular=0.7, shininess=0.9)
@@ -479,12 +479,11 @@ def _lidded_box(d: dict[str, float], rgba: Rgba) -> Built:
     ]
     lid_angle = np.deg2rad(CRATE_LID_DEG)
     R = rot_x(lid_angle)  # turned up about the hinge on the -y top edge
-    hinge = np.array([0.0, -y / 2, z])
-    lid_centre = hinge + R @ np.array([0.0, y / 2, t / 2])
-    parts.append(Part("box", (x / 2, y / 2, t / 2), lid_centre, R))
-    tape = hinge + R @ np.array([0.0, y / 2, t + 0.0002])
+    hinge = np.array([0.0, -y / 2 + t, z])  # set in by a wall, so that the open lid's edge stays over the box
+    lid = y - t
+    parts.append(Part("box", (x / 2, lid / 2, t / 2), hinge + R @ np.array([0.0, lid / 2, t / 2]), R))
     details = [
-        _prim("tape", "box", (0.12 * x, y / 2 - 0.0005, 0.0002), tape, R),
+        _prim("tape", "box", (0.12 * x, lid / 2 - 0.0005, 0.0002), hinge + R @ np.array([0.0, lid / 2, t + 0.0002]), R),
         _prim("flap", "box", (x / 2 - t, 0.001, 0.0004), [0.0, y / 2 - t, z - 0.0004]),
         _prim("flap", "box", (x / 2 - t, 0.001, 0.0004), [0.0, -y / 2 + t, z - 0.0004]),
     ]
