@@ -38,11 +38,11 @@ def tinted(grey: np.ndarray, rgb: tuple[float, ...]) -> np.ndarray:
     return out.astype(np.uint8)
 
 
-def wood_grain(size: int = 512, *, rgb: tuple[float, ...] = (0.80, 0.64, 0.45)) -> np.ndarray:
+def wood_grain(size: int = 512, *, rgb: tuple[float, ...] = (0.92, 0.76, 0.56)) -> np.ndarray:
     """Planks of light wood along u: growth rings bent by noise, fine streaks, and plank joints."""
     v, u = np.mgrid[0:size, 0:size] / size
     bend = noise((size, size), scale=size / 3, seed=11)
-    rings = 0.5 + 0.5 * np.sin(2.0 * np.pi * (14.0 * v + 2.5 * bend + 0.6 * u))
+    rings = 0.5 + 0.5 * np.sin(2.0 * np.pi * (14.0 * v + 2.5 * bend + u))  # whole periods: it tiles
     streaks = noise((size, size // 16), scale=2.0, seed=12)
     streaks = cv2.resize(streaks, (size, size), interpolation=cv2.INTER_LINEAR)
     grey = 0.80 + 0.12 * rings**3 - 0.08 * streaks
