@@ -8,7 +8,8 @@ import pytest
 from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.scene import OBJECT_KINDS, SIZE_DEFAULTS
 from apvlm.core.scene_rules import envelope
-from apvlm.world.sim.objects import Detail, Part, make_shape
+from apvlm.world.sim.objects import Detail, Part
+from apvlm.world.sim.shapes import make_shape
 
 
 def _surface(part: Part | Detail) -> np.ndarray:
@@ -52,7 +53,9 @@ def test_the_parts_of_every_kind_lie_in_its_envelope(kind, scale):
     assert shape.half_height == 0.5 * env.height and shape.footprint_radius == env.radius
     if env.cavity_floor is not None:  # the floor (a disc, or a box) ends where the cavity begins
         assert shape.cavity_floor == env.cavity_floor and shape.inner_radius == env.cavity_radius
-        tops = [p.pos[2] + p.size[1 if p.type == "cylinder" else 2] for p in shape.parts if p.type in ("cylinder", "box")]
+        tops = [
+            p.pos[2] + p.size[1 if p.type == "cylinder" else 2] for p in shape.parts if p.type in ("cylinder", "box")
+        ]
         assert max(tops) >= env.cavity_floor
 
 

@@ -22,7 +22,7 @@ from apvlm.core.geometry import rot_x, rot_y, rot_z
 from apvlm.core.scene_rules import CRATE_LID_DEG
 from apvlm.world.sim import textures as tx
 from apvlm.world.sim.meshes import lathe, sphere_profile, transformed
-from apvlm.world.sim.objects import Built, Detail, Look, Mesh, Part, geometric_parts
+from apvlm.world.sim.objects import Built, Detail, Look, Mesh, Part, geometric_built
 
 __all__ = ["build_catalogue_kind"]
 
@@ -71,7 +71,9 @@ def _golf_ball(d: dict[str, float], rgba: Rgba) -> Built:
 
     mesh = lathe(*sphere_profile(r, 81), segments=128, displace=dimples, closed=True)
     look = Look("cover", rgba, specular=0.35, shininess=0.6)
-    return Built((_hidden(Part("sphere", (r,), np.array([0.0, 0.0, r]))),), rgba, details=(_mesh("cover", mesh),), looks=(look,))
+    return Built(
+        (_hidden(Part("sphere", (r,), np.array([0.0, 0.0, r]))),), rgba, details=(_mesh("cover", mesh),), looks=(look,)
+    )
 
 
 def _ping_pong_ball(d: dict[str, float], rgba: Rgba) -> Built:
@@ -81,14 +83,19 @@ def _ping_pong_ball(d: dict[str, float], rgba: Rgba) -> Built:
     for k in range(3):  # a printed star and a brand's word, three times round
         cx = int(256 * (k / 3 + 1 / 6))
         star = [
-            (cx + int(14 * np.cos(a) * (1 if i % 2 == 0 else 0.45)), 185 + int(14 * np.sin(a) * (1 if i % 2 == 0 else 0.45)))
+            (
+                cx + int(14 * np.cos(a) * (1 if i % 2 == 0 else 0.45)),
+                185 + int(14 * np.sin(a) * (1 if i % 2 == 0 else 0.45)),
+            )
             for i, a in enumerate(np.linspace(0, 2 * np.pi, 11)[:-1] - np.pi / 2)
         ]
         cv2.fillPoly(img, [np.array(star, np.int32)], (30, 30, 30))
         cv2.putText(img, "***", (cx - 18, 222), cv2.FONT_HERSHEY_SIMPLEX, 0.5, (30, 30, 30), 1, cv2.LINE_AA)
     mesh = lathe(*sphere_profile(r, 49), segments=64, closed=True)
     look = Look("shell", rgba, texture=img, specular=0.08, shininess=0.2)
-    return Built((_hidden(Part("sphere", (r,), np.array([0.0, 0.0, r]))),), rgba, details=(_mesh("shell", mesh),), looks=(look,))
+    return Built(
+        (_hidden(Part("sphere", (r,), np.array([0.0, 0.0, r]))),), rgba, details=(_mesh("shell", mesh),), looks=(look,)
+    )
 
 
 def _marble(d: dict[str, float], rgba: Rgba) -> Built:
@@ -101,7 +108,9 @@ def _marble(d: dict[str, float], rgba: Rgba) -> Built:
     ).astype(np.uint8)
     mesh = lathe(*sphere_profile(r, 33), segments=48, closed=True)
     look = Look("glass", (1.0, 1.0, 1.0, 1.0), texture=img, specular=1.0, shininess=1.0)
-    return Built((_hidden(Part("sphere", (r,), np.array([0.0, 0.0, r]))),), rgba, details=(_mesh("glass", mesh),), looks=(look,))
+    return Built(
+        (_hidden(Part("sphere", (r,), np.array([0.0, 0.0, r]))),), rgba, details=(_mesh("glass", mesh),), looks=(look,)
+    )
 
 
 def _strawberry(d: dict[str, float], rgba: Rgba) -> Built:
@@ -130,7 +139,10 @@ def _strawberry(d: dict[str, float], rgba: Rgba) -> Built:
         pos = np.array([0.45 * r * np.cos(a), 0.45 * r * np.sin(a), height - 0.05 * r])
         details.append(_prim("calyx", "ellipsoid", (0.10 * r, 0.24 * r, 0.52 * r), pos, R))
     details.append(_prim("calyx", "cylinder", (0.09 * r, 0.28 * r), [0.0, 0.0, height + 0.25 * r]))
-    looks = (Look("skin", (1.0, 1.0, 1.0, 1.0), texture=seeds, specular=0.6, shininess=0.7), Look("calyx", green, specular=0.1))
+    looks = (
+        Look("skin", (1.0, 1.0, 1.0, 1.0), texture=seeds, specular=0.6, shininess=0.7),
+        Look("calyx", green, specular=0.1),
+    )
     collision = Part("ellipsoid", (r, r, 0.5 * height), np.array([0.0, 0.0, 0.5 * height]))
     return Built((_hidden(collision),), rgba, details=tuple(details), looks=looks)
 
@@ -173,7 +185,14 @@ def _die(d: dict[str, float], rgba: Rgba) -> Built:
     half = 0.485 * e  # the body, a little inside the envelope, so that the pips stand on it and not out
     details = [_prim("body", "box", (half, half, half), [0.0, 0.0, e / 2])]
     # faces by their outward normal: 1 up, 6 down, 2 and 5, 3 and 4 opposite
-    faces = {1: rot_x(0.0), 6: rot_x(np.pi), 2: rot_y(np.pi / 2), 5: rot_y(-np.pi / 2), 3: rot_x(-np.pi / 2), 4: rot_x(np.pi / 2)}
+    faces = {
+        1: rot_x(0.0),
+        6: rot_x(np.pi),
+        2: rot_y(np.pi / 2),
+        5: rot_y(-np.pi / 2),
+        3: rot_x(-np.pi / 2),
+        4: rot_x(np.pi / 2),
+    }
     pip_r, pip_half, step = 0.095 * e, 0.012 * e, 0.25 * e
     for count, R in faces.items():
         for a, b in _PIPS[count]:
@@ -222,11 +241,22 @@ def _key(d: dict[str, float], rgba: Rgba) -> Built:
     cx = x / 2 - blade_len / 2
     details = [_mesh("metal", bow), _prim("metal", "box", (blade_len / 2, blade_y / 2, 0.45 * z), [cx, 0.0, 0.45 * z])]
     # the shoulder by the bow, and the cut teeth below the blade
-    details.append(_prim("metal", "box", (0.04 * x, 0.30 * y, 0.45 * z), [cx - blade_len / 2 + 0.04 * x, 0.0, 0.45 * z]))
+    details.append(
+        _prim("metal", "box", (0.04 * x, 0.30 * y, 0.45 * z), [cx - blade_len / 2 + 0.04 * x, 0.0, 0.45 * z])
+    )
     for k, depth in enumerate((0.10, 0.16, 0.07, 0.13, 0.09)):
         tooth_x = cx - 0.3 * blade_len + k * 0.14 * blade_len
-        details.append(_prim("metal", "box", (0.05 * blade_len, depth * y / 2, 0.45 * z), [tooth_x, -blade_y / 2 - depth * y / 2, 0.45 * z]))
-    details.append(_prim("groove", "box", (0.42 * blade_len, 0.05 * y, 0.05 * z), [cx + 0.04 * blade_len, 0.04 * y, 0.9 * z]))
+        details.append(
+            _prim(
+                "metal",
+                "box",
+                (0.05 * blade_len, depth * y / 2, 0.45 * z),
+                [tooth_x, -blade_y / 2 - depth * y / 2, 0.45 * z],
+            )
+        )
+    details.append(
+        _prim("groove", "box", (0.42 * blade_len, 0.05 * y, 0.05 * z), [cx + 0.04 * blade_len, 0.04 * y, 0.9 * z])
+    )
     looks = (Look("metal", rgba, specular=0.9, shininess=0.8), Look("groove", _shade(rgba, 0.5), specular=0.3))
     collision = Part("box", (x / 2, y / 2, z / 2), np.array([0.0, 0.0, z / 2]))
     return Built((_hidden(collision),), rgba, details=tuple(details), looks=looks)
@@ -244,7 +274,9 @@ def _aa_battery(d: dict[str, float], rgba: Rgba) -> Built:
     r = np.array([0.0, 0.92 * rad, rad, rad, 0.92 * rad, 0.35 * rad, 0.33 * rad, 0.0])
     z = np.array([0.0, 0.0, 0.012 * body, 0.988 * body, body, body, length, length])
     mesh = _lying(lathe(r, z, segments=48), length, rad)
-    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(r), np.diff(z)))]) / np.sum(np.hypot(np.diff(r), np.diff(z)))
+    arc = np.concatenate([[0.0], np.cumsum(np.hypot(np.diff(r), np.diff(z)))]) / np.sum(
+        np.hypot(np.diff(r), np.diff(z))
+    )
     h = 256
     img = np.zeros((h, h, 3), np.uint8)
     img[:] = (np.asarray(rgba[:3]) * 255).astype(np.uint8)
@@ -313,7 +345,9 @@ def _screw(d: dict[str, float], rgba: Rgba) -> Built:
     crest = 0.2 * head
     pitch = 0.04 * length
     face = 0.004 * length  # the head's face, set back for the slot to show in front of it
-    a = np.concatenate([[face, face, 0.04 * length, 0.12 * length], np.linspace(0.13 * length, 0.86 * length, 150), [length]])
+    a = np.concatenate(
+        [[face, face, 0.04 * length, 0.12 * length], np.linspace(0.13 * length, 0.86 * length, 150), [length]]
+    )
     r = np.concatenate([[0.0, head, head, shank], np.full(150, shank), [0.0]])
     r[-2] = shank
 
@@ -330,7 +364,11 @@ def _screw(d: dict[str, float], rgba: Rgba) -> Built:
     details = [_mesh("metal", _lying(body, length, head)), _mesh("metal", _lying(point, length, head))]
     for angle in (0.0, np.pi / 2):  # the cross slot in the head, on its -x face
         R = rot_x(angle)
-        details.append(_prim("slot", "box", (0.003 * length, 0.75 * head, 0.12 * head), [-length / 2 + 0.003 * length, 0.0, head], R))
+        details.append(
+            _prim(
+                "slot", "box", (0.003 * length, 0.75 * head, 0.12 * head), [-length / 2 + 0.003 * length, 0.0, head], R
+            )
+        )
     looks = (Look("metal", rgba, specular=0.9, shininess=0.8), Look("slot", _shade(rgba, 0.25), specular=0.1))
     collision = Part("cylinder", (head, length / 2), np.array([0.0, 0.0, head]), rot_y(np.pi / 2))
     return Built((_hidden(collision),), rgba, details=tuple(details), looks=looks)
@@ -357,7 +395,7 @@ def _vessel(
 
 def _walls(d: dict[str, float], kind: str) -> list[Part]:
     """The geometric ``kind``'s parts of the same size, not drawn: the vessel's collision walls."""
-    return [_hidden(p) for p in geometric_parts(kind, d)]
+    return [_hidden(p) for p in geometric_built(kind, d).parts]
 
 
 def _coffee_mug(d: dict[str, float], rgba: Rgba) -> Built:
@@ -406,13 +444,19 @@ def _plastic_cup(d: dict[str, float], rgba: Rgba) -> Built:
         outside = np.hypot(points[:, 0], points[:, 1]) > rb + (r - rb) * frac - 0.5 * t
         return np.where(outside & (frac < 0.95), 0.6 * t * np.clip(bump, 0, 1), 0.0)
 
-    outer_mesh, _ = _vessel([(0.0, 0.0), (rb, 0.0), (r, h - 0.002), (r + 0.0005, h)], [(r - 0.4 * t, h)], displace=ridges)
-    inner = lathe(*_profile([(r - 0.4 * t, h), (r - t, h - 0.001), (rb - t, floor), (0.0, floor)])[:2], segments=64, closed=True)
+    outer_mesh, _ = _vessel(
+        [(0.0, 0.0), (rb, 0.0), (r, h - 0.002), (r + 0.0005, h)], [(r - 0.4 * t, h)], displace=ridges
+    )
+    inner = lathe(
+        *_profile([(r - 0.4 * t, h), (r - t, h - 0.001), (rb - t, floor), (0.0, floor)])[:2], segments=64, closed=True
+    )
     looks = (
         Look("outside", rgba, specular=0.8, shininess=0.8),
         Look("inside", (0.96, 0.96, 0.95, 1.0), specular=0.5, shininess=0.6),
     )
-    return Built(tuple(_walls(d, "cup")), rgba, details=(_mesh("outside", outer_mesh), _mesh("inside", inner)), looks=looks)
+    return Built(
+        tuple(_walls(d, "cup")), rgba, details=(_mesh("outside", outer_mesh), _mesh("inside", inner)), looks=looks
+    )
 
 
 def _tin_can(d: dict[str, float], rgba: Rgba) -> Built:
@@ -426,10 +470,20 @@ def _tin_can(d: dict[str, float], rgba: Rgba) -> Built:
         outside = np.hypot(points[:, 0], points[:, 1]) > r - 0.6 * t
         return np.where(outside & (frac > 0.05) & (frac < 0.95), -0.5 * t * np.clip(groove, 0, 1), 0.0)
 
-    outer = [(0.0, 0.002), (r - 0.002, 0.002), (r + 0.001, 0.0), (r + 0.001, 0.004), (r, 0.006), (r, h - 0.004), (r + 0.001, h - 0.002)]
+    outer = [
+        (0.0, 0.002),
+        (r - 0.002, 0.002),
+        (r + 0.001, 0.0),
+        (r + 0.001, 0.004),
+        (r, 0.006),
+        (r, h - 0.004),
+        (r + 0.001, h - 0.002),
+    ]
     inner = [(r + 0.001, h), (r - t, h - 0.001), (r - t, floor), (0.0, floor)]
     mesh, _ = _vessel(outer, inner, displace=beaded, segments=72)
-    look = Look("aluminium", (1.0, 1.0, 1.0, 1.0), texture=tx.brushed_metal(256, rgb=rgba), specular=0.9, shininess=0.75)
+    look = Look(
+        "aluminium", (1.0, 1.0, 1.0, 1.0), texture=tx.brushed_metal(256, rgb=rgba), specular=0.9, shininess=0.75
+    )
     return Built(tuple(_walls(d, "tin")), rgba, specular=0.9, details=(_mesh("aluminium", mesh),), looks=(look,))
 
 
@@ -487,7 +541,10 @@ def _lidded_box(d: dict[str, float], rgba: Rgba) -> Built:
         _prim("flap", "box", (x / 2 - t, 0.001, 0.0004), [0.0, y / 2 - t, z - 0.0004]),
         _prim("flap", "box", (x / 2 - t, 0.001, 0.0004), [0.0, -y / 2 + t, z - 0.0004]),
     ]
-    looks = (Look("tape", (0.80, 0.66, 0.42, 1.0), specular=0.6, shininess=0.6), Look("flap", _shade(rgba, 0.7), specular=0.05))
+    looks = (
+        Look("tape", (0.80, 0.66, 0.42, 1.0), specular=0.6, shininess=0.6),
+        Look("flap", _shade(rgba, 0.7), specular=0.05),
+    )
     return Built(tuple(parts), rgba, specular=0.05, details=tuple(details), looks=looks)
 
 

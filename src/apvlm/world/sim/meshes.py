@@ -9,7 +9,7 @@ once along the profile (v), so a texture wraps the surface as a label wraps a ca
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -92,6 +92,6 @@ def sphere_profile(radius: float, rings: int, *, centre_z: float | None = None) 
     return np.maximum(radius * np.cos(phi), 0.0) * (np.abs(np.cos(phi)) > 1e-12), centre + radius * np.sin(phi)
 
 
-def transformed(mesh: Mesh, R: np.ndarray, p: np.ndarray) -> Mesh:
+def transformed(mesh: Mesh, R: np.ndarray, p: np.ndarray | Sequence[float]) -> Mesh:
     """``mesh`` turned by ``R`` (3, 3) and moved by ``p`` (3,) [m]."""
     return Mesh(mesh.vertices @ np.asarray(R).T + np.asarray(p), mesh.faces, mesh.texcoords)

@@ -1,4 +1,6 @@
-"""Procedural objects of real geometry, built from MuJoCo primitives.
+"""Procedural objects of real geometry, built from MuJoCo primitives: the geometric kinds, and
+the types every kind's shape is made of (parts that collide, details that are only drawn, their
+meshes and looks; :mod:`apvlm.world.sim.shapes` makes any kind's shape).
 
 Containers (mug, cup, tin, bowl) are hollow: a floor and a wall of thin segments, so a camera
 sees into them only from where a real one would, and their contents are occluded by real walls
@@ -15,11 +17,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.geometry import rot_y, rot_z
-from apvlm.core.scene_rules import envelope
 
-__all__ = ["Built", "Detail", "Look", "Mesh", "Part", "ObjectShape", "align_z", "geometric_parts", "make_shape", "support_min_z"]
+__all__ = [
+    "Built",
+    "Detail",
+    "Look",
+    "Mesh",
+    "Part",
+    "ObjectShape",
+    "align_z",
+    "geometric_built",
+    "support_min_z",
+]
 
 
 @dataclass(frozen=True)
@@ -271,42 +281,9 @@ _BUILDERS = {
 }
 
 
-def geometric_parts(kind: str, dims: dict[str, float]) -> tuple[Part, ...]:
-    """The parts of the geometric ``kind`` (not a catalogue kind) with sizes ``dims`` [m]."""
-    return _BUILDERS[kind](dims).parts
-
-
-def make_shape(
-    kind: str, dims: dict[str, float], *, rgba: tuple[float, float, float, float] | None = None
-) -> ObjectShape:
-    """The procedural shape of an object ``kind`` with sizes ``dims`` [m]: its parts, and its envelope's numbers.
-
-    Args:
-        kind: A geometric kind or a catalogue kind (:mod:`apvlm.core.catalogue`).
-        dims: Its sizes, the kind's defaults filled in [m].
-        rgba: A catalogue kind's colour (its textures are shaded from it); None takes its
-            default colour. A geometric kind's colour is set where it is drawn, not here.
-    """
-    entry = CATALOGUE.get(kind)
-    if entry is None:
-        built = _BUILDERS[kind](dims)
-    else:
-        from apvlm.world.sim.catalogue_shapes import build_catalogue_kind
-
-        built = build_catalogue_kind(kind, dims, rgba or entry.colour(None).rgba)
-    env = envelope(kind, dims)
-    return ObjectShape(
-        built.parts,
-        built.rgba,
-        cavity_floor=env.cavity_floor,
-        inner_radius=env.cavity_radius,
-        opening_height=env.height if env.cavity_floor is not None else None,
-        half_height=0.5 * env.height,
-        footprint_radius=env.radius,
-        specular=built.specular,
-        details=built.details,
-        looks=built.looks,
-    )
+def geometric_built(kind: str, dims: dict[str, float]) -> Built:
+    """What the geometric ``kind`` (not a catalogue kind) with sizes ``dims`` [m] is built of."""
+    return _BUILDERS[kind](dims)
 
 
 def align_z(axis: np.ndarray) -> np.ndarray:

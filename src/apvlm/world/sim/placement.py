@@ -19,7 +19,8 @@ from apvlm.core.errors import SceneError
 from apvlm.core.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
 from apvlm.core.scene import Scene, SceneObject
 from apvlm.core.scene_rules import CLEARANCE_M
-from apvlm.world.sim.objects import ObjectShape, make_shape, support_min_z
+from apvlm.world.sim.objects import ObjectShape, support_min_z
+from apvlm.world.sim.shapes import make_shape
 
 __all__ = ["PlacedObject", "Placement", "place_scene"]
 

@@ -67,8 +67,8 @@ def cloth(size: int = 256, *, rgb: tuple[float, ...] = (0.55, 0.60, 0.66), threa
 
 def brushed_metal(size: int = 256, *, rgb: tuple[float, ...] = (0.8, 0.8, 0.82)) -> np.ndarray:
     """Brushed metal: fine streaks along u, and a faint mottle."""
-    streaks = np.random.default_rng(31).uniform(size=(size, 1))
-    streaks = cv2.GaussianBlur(np.repeat(streaks, size, axis=1), (1, 3), 0)
+    lines = np.random.default_rng(31).uniform(size=(size, 1))
+    streaks = cv2.GaussianBlur(np.repeat(lines, size, axis=1), (1, 3), 0)
     mottle = noise((size, size), scale=size / 6, seed=32)
     grey = 0.82 + 0.14 * streaks + 0.06 * mottle
     return tinted(grey, rgb)
