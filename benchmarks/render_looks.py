@@ -1,12 +1,14 @@
 """Render cost of the looks: geometric vs catalogue kinds, plain vs wood table, shadows, supersampling.
 
 For each setting, a world is built on the Panda (the build time includes compiling the model and
-making its renderers) and its wrist camera's colour image is rendered ``--repeats`` times from
-home and from the scene's goal view. Prints JSON: per setting the build time [s] and the min
-and median of the renders [ms] (the machine is shared: compare mins). The scenes are the
+making its renderers; a first world, not timed, pays the process's one-time costs) and its wrist
+camera's colour image is rendered ``--repeats`` times from home and from the scene's goal view,
+in ``--rounds`` rounds that take the settings in turn (a shared machine's load then falls on
+all of them alike). Prints JSON: per setting the first round's build time [s] and the min and
+median of all its renders [ms] (compare mins). The scenes are the
 packaged ``golfball_mug`` (a ball in a mug, a bowl: the kinds of the paper scenes) and its twin
 in catalogue kinds at the same places (``golf_ball`` in a ``coffee_mug``, a ``cereal_bowl``).
-Run with ``MUJOCO_GL=egl python benchmarks/render_looks.py [--repeats 9]``.
+Run with ``MUJOCO_GL=egl python benchmarks/render_looks.py [--repeats 5] [--rounds 3]``.
 """
 
 from __future__ import annotations
@@ -53,32 +55,53 @@ SETTINGS = {
 }
 
 
-def measure(scene: Scene, camera: CameraConfig, *, repeats: int) -> dict:
+def measure(scene: Scene, camera: CameraConfig, *, repeats: int) -> tuple[float, dict[str, list[float]]]:
+    """The build time [s] of a world of ``scene``, and its renders' times [s] by view."""
     t0 = time.perf_counter()
     world = SimWorld(scene, "panda", camera=camera)
     build = time.perf_counter() - t0
     try:
-        out: dict[str, float | dict[str, float]] = {"build_s": round(build, 3)}
+        times: dict[str, list[float]] = {}
         for view, T_base_cam in (("home", None), ("goal", world.placement.T_base_goal)):
             world.renderer.rgb(world.data, T_base_cam)  # the first frames compile shaders
-            times = []
+            times[view] = []
             for _ in range(repeats):
                 t0 = time.perf_counter()
                 world.renderer.rgb(world.data, T_base_cam)
-                times.append(time.perf_counter() - t0)
-            out[view] = {"min_ms": round(1e3 * min(times), 1), "median_ms": round(1e3 * float(np.median(times)), 1)}
-        return out
+                times[view].append(time.perf_counter() - t0)
+        return build, times
     finally:
         world.close()
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=9)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=3)
     args = parser.parse_args()
-    results = {name: measure(make(), camera, repeats=args.repeats) for name, (make, camera) in SETTINGS.items()}
+    measure(load_scene("tin_upright"), CameraConfig(), repeats=1)
+    builds: dict[str, float] = {}
+    renders: dict[str, dict[str, list[float]]] = {name: {"home": [], "goal": []} for name in SETTINGS}
+    for _ in range(args.rounds):
+        for name, (make, camera) in SETTINGS.items():
+            build, times = measure(make(), camera, repeats=args.repeats)
+            builds.setdefault(name, build)
+            for view, seconds in times.items():
+                renders[name][view] += seconds
+    results = {
+        name: {
+            "build_s": round(builds[name], 3),
+            **{
+                view: {"min_ms": round(1e3 * min(s), 1), "median_ms": round(1e3 * float(np.median(s)), 1)}
+                for view, s in renders[name].items()
+            },
+        }
+        for name in SETTINGS
+    }
     machine = {"gl": os.environ.get("MUJOCO_GL", ""), "cpus": os.cpu_count(), "python": platform.python_version()}
-    print(json.dumps({"machine": machine, "repeats": args.repeats, "settings": results}, indent=2))
+    print(
+        json.dumps({"machine": machine, "repeats": args.repeats, "rounds": args.rounds, "settings": results}, indent=2)
+    )
 
 
 if __name__ == "__main__":
