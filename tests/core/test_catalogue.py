@@ -86,3 +86,11 @@ def test_an_unknown_kind_names_both_lists_and_a_geometric_target_still_needs_ans
         scene_from_dict(_scene("golfball", "coffee_mug"))
     with pytest.raises(SceneError, match="answers: missing"):
         scene_from_dict(_scene("ball", "mug"))
+
+
+def test_a_query_naming_a_catalogue_container_as_a_person_would_must_hold_the_target():
+    data = _scene("walnut", "glass_jar")
+    data["objects"].append({"name": "other", "kind": "coffee_mug", "pos": [-0.2, 0.45, 0.0]})
+    scene_from_dict({**data, "query": "What is in the jar?"})
+    with pytest.raises(SceneError, match=r"the query asks about 'other', but the target 'thing' is inside 'container'"):
+        scene_from_dict({**data, "query": "What is in the coffee mug?"})

@@ -40,3 +40,11 @@ def test_every_field_and_every_kind_with_its_size_defaults_is_documented():
         row = rows[kind]
         for key, default in SIZE_DEFAULTS[kind].items():
             assert f"`{key}` {default:g}" in row, (kind, key)
+
+
+def test_the_catalogue_example_validates_and_takes_the_golf_balls_answers():
+    text = DOC.read_text()
+    example = re.search(r"A scene of catalogue kinds on a wooden table.*?```toml\n(.*?)```", text, re.S)
+    assert example is not None, "docs/scene-format.md lost its catalogue example"
+    scene = scene_from_dict(tomllib.loads(example.group(1)), source="docs/scene-format.md")
+    assert scene.table == "wood" and scene.accepts("a golf ball") and not scene.accepts("a ping pong ball")

@@ -148,7 +148,7 @@ _KINDS = (
         "content",
         "cube",
         {"edge": 0.016},
-        ("die", "dice", "a dice"),
+        ("die", "dice"),
         (_WHITE, Colour("red", (0.80, 0.08, 0.08, 1.0))),
         _CUPS,
         "a 16 mm cube with one to six pips on its faces, opposite faces summing to seven",

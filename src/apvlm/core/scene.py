@@ -269,9 +269,11 @@ def _negated(before: list[str]) -> bool:
 
 
 def _names(text: str, obj: SceneObject) -> bool:
-    """Whether ``text`` names ``obj``, by its name or its kind, as whole words."""
+    """Whether ``text`` names ``obj``, by its name, its kind or (a catalogue kind) what a person
+    calls it, as whole words."""
     words = _words(text)
-    for name in {obj.name, obj.kind}:
+    entry = CATALOGUE.get(obj.kind)
+    for name in {obj.name, obj.kind, *(entry.answers if entry else ())}:
         target = _words(name)
         if target and any(words[i : i + len(target)] == target for i in range(len(words) - len(target) + 1)):
             return True
