@@ -22,6 +22,7 @@ from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.geometry import look_at_rotation, make_transform
 from apvlm.core.scene import scene_from_dict
 from apvlm.world.sim.builder import COLLISION_GROUP, DETAIL_GROUP, FREE_CAMERA
+from apvlm.world.sim.pool import POOL
 from apvlm.world.sim.world import SimWorld
 
 CONTENTS = [k.name for k in CATALOGUE.values() if k.role == "content"]
@@ -107,3 +108,33 @@ def test_each_content_kind_shows_texture_detail_beyond_a_flat_shaded_version(gal
     assert inner.sum() >= 1000, f"{kind} is barely in view"
     built, shaded = _detail(images[0], inner), _detail(images[1], inner)
     assert built >= 2.0 * shaded and built >= shaded + 3.0, (kind, built, shaded)
+
+
+@pytest.mark.slow
+def test_a_pooled_catalogue_world_is_a_fresh_world_of_its_trial():
+    scene = scene_from_dict(
+        {
+            "name": "ball_in_jar",
+            "query": "What is in the jar?",
+            "table": "cloth",
+            "objects": [
+                {"name": "jar", "kind": "glass_jar", "pos": [0.1, 0.45, 0.0], "euler_deg": [-30.0, 0.0, 0.0]},
+                {"name": "ball", "kind": "golf_ball", "inside": "jar", "target": True},
+            ],
+        }
+    )
+    POOL.clear()
+    first = SimWorld(scene, "panda", seed=1)
+    model = first.model
+    first.close()
+    pooled, fresh = SimWorld(scene, "panda", seed=2), SimWorld(scene, "panda", seed=2)
+    try:
+        a, b = pooled.model, fresh.model
+        assert a is model and b is not model
+        names = [n for n in dir(a) if not n.startswith("_") and isinstance(getattr(a, n, None), np.ndarray)]
+        assert [n for n in names if not np.array_equal(getattr(a, n), getattr(b, n), equal_nan=True)] == []
+        assert np.array_equal(pooled.observe().rgb, fresh.observe().rgb)
+    finally:
+        pooled.close()
+        fresh.close()
+        POOL.clear()
