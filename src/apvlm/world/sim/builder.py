@@ -186,7 +186,6 @@ def _add_details(spec: mujoco.MjSpec, body: mujoco.MjsBody, placed: PlacedObject
         if look.texture is not None:
             _add_texture(spec, f"{name}/{look.name}", look.texture)
             material.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = f"{name}/{look.name}"
-            material.texrepeat = list(look.repeat)
     for k, detail in enumerate(placed.shape.details):
         common = {"name": f"{name}/d{k}", "material": f"{name}/{detail.look}", "contype": 0, "conaffinity": 0}
         if detail.mesh is not None:

@@ -51,7 +51,9 @@ def _fibonacci(n: int) -> np.ndarray:
 
 
 def _shade(rgba: Rgba, factor: float) -> Rgba:
-    return (*(min(1.0, c * factor) for c in rgba[:3]), 1.0)  # type: ignore[return-value]
+    """``rgba`` darkened (``factor`` < 1) or lightened, opaque."""
+    r, g, b = (min(1.0, c * factor) for c in rgba[:3])
+    return (r, g, b, 1.0)
 
 
 # -- contents ---------------------------------------------------------------------------------
@@ -296,21 +298,20 @@ def _aa_battery(d: dict[str, float], rgba: Rgba) -> Built:
 
 def _eraser(d: dict[str, float], rgba: Rgba) -> Built:
     x, y, z = d["x"], d["y"], d["z"]
-    details = [
+    # the rubber block, a printed paper sleeve round its middle a little proud of it, and a white
+    # stripe on the sleeve a hair prouder still (the sleeve's edge is the envelope's)
+    details = (
         _prim("rubber", "box", (x / 2, 0.46 * y, 0.46 * z), [0.0, 0.0, 0.46 * z]),
-        _prim("sleeve", "box", (0.28 * x, y / 2, z / 2), [0.06 * x, 0.0, z / 2]),
-        _prim("stripe", "box", (0.05 * x, 0.505 * y, 0.505 * z), [0.06 * x, 0.0, z / 2]),
-    ]
+        _prim("sleeve", "box", (0.28 * x, 0.49 * y, 0.49 * z), [0.06 * x, 0.0, 0.49 * z]),
+        _prim("stripe", "box", (0.05 * x, 0.5 * y, 0.5 * z), [0.06 * x, 0.0, 0.5 * z]),
+    )
     looks = (
         Look("rubber", rgba, specular=0.05, shininess=0.1),
         Look("sleeve", (0.12, 0.30, 0.72, 1.0), specular=0.3),
         Look("stripe", (0.95, 0.95, 0.95, 1.0), specular=0.3),
     )
-    # the stripe stands a hair out of the sleeve; both stay in the envelope but for that hair
-    details[2] = _prim("stripe", "box", (0.05 * x, 0.5 * y, 0.5 * z), [0.06 * x, 0.0, 0.5 * z])
-    details[1] = _prim("sleeve", "box", (0.28 * x, 0.49 * y, 0.49 * z), [0.06 * x, 0.0, 0.49 * z])
     collision = Part("box", (x / 2, y / 2, z / 2), np.array([0.0, 0.0, z / 2]))
-    return Built((_hidden(collision),), rgba, details=tuple(details), looks=looks)
+    return Built((_hidden(collision),), rgba, details=details, looks=looks)
 
 
 def _walnut(d: dict[str, float], rgba: Rgba) -> Built:

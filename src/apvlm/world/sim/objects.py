@@ -78,14 +78,12 @@ class Look:
         name: Unique within the object.
         rgba: Colour (multiplies the texture).
         texture: (H, W, 3) uint8 image, or None for a plain colour.
-        repeat: How often the texture repeats over a mesh's texture coordinates (u, v).
         specular, shininess, reflectance: MuJoCo material finish, each in [0, 1].
     """
 
     name: str
     rgba: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
     texture: np.ndarray | None = None
-    repeat: tuple[float, float] = (1.0, 1.0)
     specular: float = 0.3
     shininess: float = 0.5
     reflectance: float = 0.0

@@ -8,7 +8,9 @@ beyond its far plane) is not added to the scene, so its vertices are never sent 
 rasteriser. The arm's visual meshes (about 400k vertices on the Panda) are mostly behind or
 beside the wrist camera, and llvmpipe's cost grows with the vertices it transforms. The images
 are pixel for pixel those of the full scene: the scene has no shadows and no reflections (see
-:mod:`apvlm.world.sim.builder`), so a geom outside the frustum contributes to no pixel.
+:mod:`apvlm.world.sim.builder`), so a geom outside the frustum contributes to no pixel. With
+the camera's ``shadows`` option on, a geom left out casts no shadow into the view either (the
+arm above the camera, say): such renders show the shadows of what is in view only.
 """
 
 from __future__ import annotations
