@@ -4,8 +4,9 @@ For each setting, a world is built on the Panda (the build time includes compili
 making its renderers; a first world, not timed, pays the process's one-time costs) and its wrist
 camera's colour image is rendered ``--repeats`` times from home and from the scene's goal view,
 in ``--rounds`` rounds that take the settings in turn (a shared machine's load then falls on
-all of them alike). Prints JSON: per setting the first round's build time [s] and the min and
-median of all its renders [ms] (compare mins). The scenes are the
+all of them alike). Prints JSON: per setting the first round's build time [s], and the min and
+median of its renders' wall time and the min of their CPU time (of all the process's threads,
+llvmpipe's included: less disturbed by other processes on a shared machine than wall time) [ms]. The scenes are the
 packaged ``golfball_mug`` (a ball in a mug, a bowl: the kinds of the paper scenes) and its twin
 in catalogue kinds at the same places (``golf_ball`` in a ``coffee_mug``, a ``cereal_bowl``).
 Run with ``MUJOCO_GL=egl python benchmarks/render_looks.py [--repeats 5] [--rounds 3]``.
@@ -55,20 +56,20 @@ SETTINGS = {
 }
 
 
-def measure(scene: Scene, camera: CameraConfig, *, repeats: int) -> tuple[float, dict[str, list[float]]]:
-    """The build time [s] of a world of ``scene``, and its renders' times [s] by view."""
+def measure(scene: Scene, camera: CameraConfig, *, repeats: int) -> tuple[float, dict[str, list[tuple[float, float]]]]:
+    """The build time [s] of a world of ``scene``, and its renders' (wall, CPU) times [s] by view."""
     t0 = time.perf_counter()
     world = SimWorld(scene, "panda", camera=camera)
     build = time.perf_counter() - t0
     try:
-        times: dict[str, list[float]] = {}
+        times: dict[str, list[tuple[float, float]]] = {}
         for view, T_base_cam in (("home", None), ("goal", world.placement.T_base_goal)):
             world.renderer.rgb(world.data, T_base_cam)  # the first frames compile shaders
             times[view] = []
             for _ in range(repeats):
-                t0 = time.perf_counter()
+                t0, c0 = time.perf_counter(), time.process_time()
                 world.renderer.rgb(world.data, T_base_cam)
-                times[view].append(time.perf_counter() - t0)
+                times[view].append((time.perf_counter() - t0, time.process_time() - c0))
         return build, times
     finally:
         world.close()
@@ -81,7 +82,7 @@ def main() -> None:
     args = parser.parse_args()
     measure(load_scene("tin_upright"), CameraConfig(), repeats=1)
     builds: dict[str, float] = {}
-    renders: dict[str, dict[str, list[float]]] = {name: {"home": [], "goal": []} for name in SETTINGS}
+    renders: dict[str, dict[str, list[tuple[float, float]]]] = {name: {"home": [], "goal": []} for name in SETTINGS}
     for _ in range(args.rounds):
         for name, (make, camera) in SETTINGS.items():
             build, times = measure(make(), camera, repeats=args.repeats)
@@ -92,7 +93,11 @@ def main() -> None:
         name: {
             "build_s": round(builds[name], 3),
             **{
-                view: {"min_ms": round(1e3 * min(s), 1), "median_ms": round(1e3 * float(np.median(s)), 1)}
+                view: {
+                    "min_ms": round(1e3 * min(w for w, _ in s), 1),
+                    "median_ms": round(1e3 * float(np.median([w for w, _ in s])), 1),
+                    "cpu_min_ms": round(1e3 * min(c for _, c in s), 1),
+                }
                 for view, s in renders[name].items()
             },
         }
