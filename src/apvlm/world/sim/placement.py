@@ -19,7 +19,8 @@ from apvlm.core.errors import SceneError
 from apvlm.core.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
 from apvlm.core.scene import Scene, SceneObject
 from apvlm.core.scene_rules import CLEARANCE_M
-from apvlm.world.sim.objects import ObjectShape, make_shape, support_min_z
+from apvlm.world.sim.objects import ObjectShape, support_min_z
+from apvlm.world.sim.shapes import make_shape
 
 __all__ = ["PlacedObject", "Placement", "place_scene"]
 
@@ -35,10 +36,12 @@ class PlacedObject:
 
 @dataclass(frozen=True)
 class Placement:
-    """All objects of a scene posed for one trial, and the trial's goal view (the file's, or derived)."""
+    """All objects of a scene posed for one trial, the trial's goal view (the file's, or derived),
+    and the table top they stand on (the scene's ``table``: ``plain``, ``wood`` or ``cloth``)."""
 
     objects: tuple[PlacedObject, ...]
     T_base_goal: np.ndarray
+    table: str = "plain"
 
     def by_name(self, name: str) -> PlacedObject:
         return next(o for o in self.objects if o.spec.name == name)
@@ -86,7 +89,7 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
         scene: The validated scene.
         rng: Trial randomness; ``None`` gives the nominal layout of the file.
     """
-    shapes = {o.name: make_shape(o.kind, o.dims()) for o in scene.objects}
+    shapes = {o.name: make_shape(o.kind, o.dims(), rgba=o.base_rgba()) for o in scene.objects}
     placed: dict[str, PlacedObject] = {}
     group_motion: dict[str, np.ndarray] = {}  # top-level name -> jitter transform about its position
     for obj in scene.objects:
@@ -119,4 +122,4 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
         T_goal = make_transform(euler_xyz_to_matrix(np.deg2rad(scene.goal.euler_deg)), p_goal)
     else:
         T_goal = _derived_goal(placed[target.name], placed[target.inside] if target.inside else None)
-    return Placement(tuple(placed[o.name] for o in scene.objects), T_goal)
+    return Placement(tuple(placed[o.name] for o in scene.objects), T_goal, scene.table)
