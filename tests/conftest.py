@@ -1,13 +1,30 @@
 """Shared fixtures: simulated worlds are built once per test module (building one takes ~0.5 s);
-a loopback OpenAI-compatible server serves one test."""
+a loopback OpenAI-compatible server serves one test; compiled models are cached in the session's
+temporary folder, not the user's."""
 
 from __future__ import annotations
+
+import os
 
 import pytest
 
 from apvlm.core.scene import load_scene
 from apvlm.world.sim.world import SimWorld
+from apvlm.world.sim.model_cache import CACHE_ENV
 from fake_servers import FakeOpenAI
+
+
+@pytest.fixture(scope="session", autouse=True)
+def model_cache_folder(tmp_path_factory):
+    """The model cache of every world (and ``apvlm`` subprocess) of the session: a folder of its own."""
+    before = os.environ.get(CACHE_ENV)
+    folder = tmp_path_factory.mktemp("model_cache")
+    os.environ[CACHE_ENV] = str(folder)
+    yield folder
+    if before is None:
+        os.environ.pop(CACHE_ENV, None)
+    else:
+        os.environ[CACHE_ENV] = before
 
 
 @pytest.fixture(scope="module")

@@ -29,7 +29,10 @@ from apvlm.world.sim.robots import CameraConfig, RobotSpec
 __all__ = [
     "BuiltModel",
     "build_model",
+    "index_model",
     "place_objects",
+    "robot_spec_file",
+    "user_statistics",
     "TABLE",
     "TableTop",
     "WRIST_CAMERA",
@@ -230,6 +233,23 @@ def _add_wrist_camera(spec: mujoco.MjSpec, robot: RobotSpec, camera: CameraConfi
     )
 
 
+def robot_spec_file(robot_mjcf: Path, robot: RobotSpec) -> mujoco.MjSpec:
+    """The robot's MJCF parsed (not compiled), its mesh folder and the spec's body and site
+    offsets applied: what :func:`build_model` adds the scene to, and where a cached model's
+    :func:`user_statistics` and asset files are read."""
+    spec = mujoco.MjSpec.from_file(str(robot_mjcf))
+    _fix_meshdir(spec, Path(robot_mjcf), robot)
+    _set_offsets(spec, robot)
+    return spec
+
+
+def user_statistics(spec: mujoco.MjSpec) -> frozenset[str]:
+    """The ``model.stat`` fields the robot's MJCF sets (``<statistic>``; NaN in the spec when not set)."""
+    stat = spec.stat
+    given = {"extent": stat.extent, "meansize": stat.meansize, "center": stat.center[0]}
+    return frozenset(name for name, value in given.items() if not np.isnan(value))
+
+
 def build_model(
     robot_mjcf: Path, robot: RobotSpec, placement: Placement, *, camera: CameraConfig, markers: MarkerLayout
 ) -> BuiltModel:
@@ -242,9 +262,8 @@ def build_model(
         camera: The wrist camera, with its mount filled in (:func:`~apvlm.world.sim.robots.with_mount`).
         markers: The marker layout printed on the table.
     """
-    spec = mujoco.MjSpec.from_file(str(robot_mjcf))
-    _fix_meshdir(spec, Path(robot_mjcf), robot)
-    _set_offsets(spec, robot)
+    spec = robot_spec_file(robot_mjcf, robot)
+    given = user_statistics(spec)
     spec.modelname = f"apvlm_{robot.name}"
     spec.visual.global_.offwidth = max(camera.width, 640)
     spec.visual.global_.offheight = max(camera.height, 480)
@@ -256,10 +275,14 @@ def build_model(
     spec.worldbody.add_camera(name=FREE_CAMERA, pos=[0.0, 0.0, 1.0], fovy=camera.fovy_deg)
     for body in (robot.base_body, *robot.table_bodies):
         spec.add_exclude(bodyname1="world", bodyname2=body)
-    model = spec.compile()
-    stat = spec.stat
-    given = {"extent": stat.extent, "meansize": stat.meansize, "center": stat.center[0]}  # NaN: not given
+    return index_model(spec.compile(), robot, placement, user_statistics=given)
 
+
+def index_model(
+    model: mujoco.MjModel, robot: RobotSpec, placement: Placement, *, user_statistics: frozenset[str]
+) -> BuiltModel:
+    """``model`` (compiled by :func:`build_model` for ``robot`` and the objects of ``placement``)
+    with the indices the world needs, read from its names."""
     object_bodies = {
         p.spec.name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_PREFIX + p.spec.name)
         for p in placement.objects
@@ -268,7 +291,6 @@ def build_model(
     robot_bodies = frozenset(b for b in range(model.nbody) if b == base_id or _is_descendant(model, b, base_id))
     qpos_ids = np.array([model.jnt_qposadr[model.joint(j).id] for j in robot.joints])
     fixed = {int(model.jnt_qposadr[model.joint(j).id]): v for j, v in robot.fixed_qpos.items()}
-    user_statistics = frozenset(name for name, value in given.items() if not np.isnan(value))
     return BuiltModel(model, object_bodies, robot_bodies, qpos_ids, fixed, user_statistics)
 
 

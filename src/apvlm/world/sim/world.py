@@ -28,7 +28,8 @@ from apvlm.perception.camera import Intrinsics
 from apvlm.perception.marker_layout import MarkerLayout, default_layout
 from apvlm.world.ground_truth import ObjectPose
 from apvlm.world.protocol import HOME_POSITION, Motion, Observation, PlanCheck, WorkspaceBounds, home_pose
-from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop, build_model
+from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop
+from apvlm.world.sim.model_cache import cached_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan
 from apvlm.world.sim.placement import Placement, place_scene
@@ -92,7 +93,9 @@ class SimWorld:
         self._kind = model_kind(scene, self.robot, mjcf, camera=self.camera, markers=self.markers)
         pooled = POOL.take(self._kind)
         if pooled is None:
-            built = build_model(mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers)
+            built = cached_model(
+                mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers, kind=self._kind
+            )
             pooled = Pooled(built, SceneRenderer(built.model, width=camera.width, height=camera.height))
         else:
             pooled.place(self.placement)
