@@ -9,13 +9,14 @@ prints nothing: the caller watches the steps through ``on_step``.
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from apvlm.app.worlds import HardwareOptions, make_real_world, make_world
+from apvlm.app.worlds import HardwareOptions, make_real_world, make_world, simulator
 from apvlm.core.errors import ConfigError
 from apvlm.core.memory import release_free_memory
 from apvlm.core.scene import Scene, load_scene
@@ -32,6 +33,7 @@ from apvlm.records.episode import (
 )
 from apvlm.records.pose import Pose
 from apvlm.vlm import VLMClient, make_client
+from apvlm.vlm.factory import preload_backend
 from apvlm.vlm.usage import PriceTable
 from apvlm.world import World
 from apvlm.world.ground_truth import GroundTruth
@@ -191,6 +193,8 @@ def run_one(
         )
     # before the world and any paid call
     check_episode_folder(options.out, overwrite=options.overwrite, owned=options.owned_folder)
+    simulator()  # imported before the SDKs start importing beside it (no two threads importing one module)
+    preloading = _preload_clients(options, registry) if client is None else None
     if hardware is None:
         world_cm: Any = make_world(scene, options.robot, seed=options.seed)
     else:
@@ -201,6 +205,8 @@ def run_one(
         truth: GroundTruth = world if hardware is None else world.twin
         llm = None
         if client is None:
+            if preloading is not None:
+                preloading.join()
             client, llm = _clients(options, method, world, truth, registry)
         if hardware is not None:  # a planned (and, with --confirm, confirmed) motion like any other
             home = world.go_home()
@@ -244,6 +250,27 @@ def run_one(
         if close is not None:
             close()
     return EpisodeRun(episode=episode, path=Path(options.out) / EPISODE_FILE, record=record, method=method, scene=scene)
+
+
+def _preload_clients(options: RunOptions, registry: Registry) -> threading.Thread | None:
+    """Import the SDKs of the VLM (and language model) clients in a thread of their own while the
+    world is built (:func:`~apvlm.vlm.factory.preload_backend`): the model's load and the
+    renderer's GL context run in C, mostly without the interpreter's lock, so the two take less
+    time side by side than one after the other. None when no client has an SDK."""
+    specs = [s for s in (options.vlm, options.llm) if s and registry.ground_truth(s) is None]
+    if not specs:
+        return None
+
+    def preload() -> None:
+        for spec in specs:
+            try:
+                preload_backend(spec)
+            except Exception:  # imported again, and reported, when the client is made
+                pass
+
+    thread = threading.Thread(target=preload, name="apvlm-preload-sdk", daemon=True)
+    thread.start()
+    return thread
 
 
 def _temperature(episode: Episode) -> float | None:

@@ -31,6 +31,7 @@ __all__ = [
     "default_robot",
     "HardwareOptions",
     "make_world",
+    "simulator",
     "make_real_world",
     "parse_arm",
     "connect_arm",
@@ -40,11 +41,17 @@ ROBOTS: tuple[str, ...] = tuple(_ROBOT_SPECS)
 """The robot names every command and sweep file accepts, from the robot models themselves."""
 
 
-def make_world(scene: Scene, robot: str, *, seed: int | None = None) -> SimWorld:
-    """The simulated world of one trial: ``scene`` on ``robot``, jittered by ``seed`` (None: as written)."""
+def simulator() -> type[SimWorld]:
+    """The simulated world's class, its module imported on first call (MuJoCo, the IK solver:
+    about half a second)."""
     from apvlm.world.sim.world import SimWorld
 
-    return SimWorld(scene, robot, seed=seed)
+    return SimWorld
+
+
+def make_world(scene: Scene, robot: str, *, seed: int | None = None) -> SimWorld:
+    """The simulated world of one trial: ``scene`` on ``robot``, jittered by ``seed`` (None: as written)."""
+    return simulator()(scene, robot, seed=seed)
 
 
 ARM_DRIVERS: tuple[str, ...] = ("franky", "ur")

@@ -30,7 +30,7 @@ from apvlm.vlm.replay_backend import ReplayClient
 from apvlm.vlm.retry import RetryPolicy
 from apvlm.vlm.usage import Budget, PriceTable, UsageMeter
 
-__all__ = ["make_client", "PROVIDERS", "DEFAULT_PARAMS", "DEFAULT_OPENAI_MODEL"]
+__all__ = ["make_client", "preload_backend", "PROVIDERS", "DEFAULT_PARAMS", "DEFAULT_OPENAI_MODEL"]
 
 PROVIDERS = ("openai", "openai-compatible", "ollama", "gemini", "anthropic", "human", "replay")
 DEFAULT_OPENAI_MODEL = "gpt-4o"
@@ -203,6 +203,18 @@ def make_client(
         max_tokens_field=max_tokens_field,
     )
     return VLMClient(transport, **common)
+
+
+def preload_backend(spec: str) -> None:
+    """Import the SDK the client of ``spec`` talks through, the slow part of :func:`make_client`
+    (``openai`` takes about a second, most of it its ``types``): nothing for a spec without one.
+    For a caller that has other work to do meanwhile (in another thread); an SDK that fails to
+    import fails again, and is reported, in :func:`make_client`."""
+    provider = spec.strip().partition(":")[0].strip().lower()
+    if provider == "anthropic":
+        import apvlm.vlm.anthropic_backend  # noqa: F401
+    elif provider in ("openai", "openai-compatible", "ollama", "gemini"):
+        import apvlm.vlm.openai_backend  # noqa: F401
 
 
 def _key(env: Mapping[str, str], var: str, spec: str) -> str:
