@@ -6,6 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import look_down_rotation, make_transform
 from apvlm.world.sim.render import SceneRenderer
 
@@ -54,7 +55,7 @@ def test_culled_renders_equal_the_full_scene_pixel_for_pixel(world_factory, robo
             )
             for T_base_cam in (None, T):
                 rgb = ours.rgb(world.data, T_base_cam)
-                left_out.append(full.model.ngeom - ours._renderer.scene.ngeom)
+                left_out.append(full.model.ngeom - ours._scene.ngeom)
                 camera = ours._wrist if T_base_cam is None else ours._free  # placed by ours.rgb
                 np.testing.assert_array_equal(rgb, _full_scene(full, world, camera, "rgb"))
                 np.testing.assert_array_equal(
@@ -75,3 +76,34 @@ def test_culling_restores_the_geom_groups(world_factory):
     groups = world.model.geom_group.copy()
     world.renderer.rgb(world.data)
     np.testing.assert_array_equal(world.model.geom_group, groups)
+
+
+@pytest.mark.slow
+def test_a_renderer_sharing_the_contexts_renders_what_one_of_its_own_renders(world_factory):
+    world = world_factory("mug_inclined", "panda", seed=2)
+    shared = SceneRenderer(world.model, width=80, height=60, share=world.renderer)
+    own = SceneRenderer(world.model, width=80, height=60)
+    T = make_transform(look_down_rotation(rot_x_rad=0.4), [0.1, 0.4, 0.6])
+    try:
+        for T_base_cam in (None, T):
+            world.renderer.rgb(world.data)  # the full-size renderer draws between the small one's frames
+            np.testing.assert_array_equal(shared.rgb(world.data, T_base_cam), own.rgb(world.data, T_base_cam))
+            np.testing.assert_array_equal(shared.depth(world.data, T_base_cam), own.depth(world.data, T_base_cam))
+            ids = shared.body_ids(world.data, T_base_cam)
+            np.testing.assert_array_equal(ids, own.body_ids(world.data, T_base_cam))
+            assert ids.shape == (60, 80) and (ids >= 0).any()
+    finally:
+        own.close()
+        shared.close()  # frees nothing: the world's renderer still renders
+    assert world.renderer.rgb(world.data).shape == (480, 640, 3)
+    with pytest.raises(RuntimeError, match="closed"):
+        shared.rgb(world.data)
+
+
+def test_a_renderer_shares_the_contexts_of_its_own_model_only(world_factory):
+    world = world_factory("mug_inclined")
+    other = world_factory("tin_upright")
+    with pytest.raises(ConfigError, match="same model"):
+        SceneRenderer(other.model, width=80, height=60, share=world.renderer)
+    with pytest.raises(ConfigError, match="offscreen buffer"):
+        SceneRenderer(world.model, width=4000, height=60)

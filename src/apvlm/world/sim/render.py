@@ -9,6 +9,14 @@ rasteriser. The arm's visual meshes (about 400k vertices on the Panda) are mostl
 beside the wrist camera, and llvmpipe's cost grows with the vertices it transforms. The images
 are pixel for pixel those of the full scene: the scene has no shadows and no reflections (see
 :mod:`apvlm.world.sim.builder`), so a geom outside the frustum contributes to no pixel.
+
+A renderer is a GL context and MuJoCo's render context for the model (its meshes and textures
+uploaded: about 90 MiB and 0.2-0.5 s for the Panda on llvmpipe), and a scene. A renderer of
+another size for the same model (the oracle's low-resolution look-ahead) can share them
+(``share``): it renders into its own corner of the same offscreen buffer, which is what a
+context of its own would do, so its images are the same, without a second copy of the meshes.
+The frames are made as :class:`mujoco.Renderer` makes them (its depth and segmentation
+conversions), with the contexts shared.
 """
 
 from __future__ import annotations
@@ -16,11 +24,15 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import matrix_to_quat
 from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.world.sim.builder import FREE_CAMERA, WRIST_CAMERA
 
 __all__ = ["SceneRenderer"]
+
+_MAX_GEOMS = 10_000
+"""The scene's room for geoms (as :class:`mujoco.Renderer`'s)."""
 
 _CULLED_GROUP = mujoco.mjNGROUP - 1
 """The geom group a culled geom is moved to while the scene is built (the renderer hides it)."""
@@ -34,13 +46,33 @@ class SceneRenderer:
 
     Args:
         model: The compiled model (with the wrist and free cameras of :mod:`builder`).
-        width, height: Image size in [px].
+        width, height: Image size in [px], at most the model's offscreen buffer.
+        share: A renderer of ``model`` whose GL and render contexts this one renders with (it
+            must stay open while this one is used); None: contexts of its own.
+
+    Raises:
+        ConfigError: An image larger than the offscreen buffer, or ``share`` of another model.
     """
 
-    def __init__(self, model: mujoco.MjModel, *, width: int, height: int) -> None:
+    def __init__(self, model: mujoco.MjModel, *, width: int, height: int, share: SceneRenderer | None = None) -> None:
+        buffer = model.vis.global_
+        if width > buffer.offwidth or height > buffer.offheight:
+            raise ConfigError(f"{width} x {height} px exceeds the offscreen buffer, {buffer.offwidth} x {buffer.offheight}")
+        if share is not None and share.model is not model:
+            raise ConfigError("a renderer shares the contexts of a renderer of the same model only")
         self.model = model
         self.width, self.height = width, height
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        self._owner = share
+        if share is None:
+            self._gl: mujoco.GLContext | None = mujoco.GLContext(width, height)
+            self._gl.make_current()
+            self._context: mujoco.MjrContext | None = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+            mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
+            self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
+        else:
+            self._gl, self._context = share._gl, share._context
+        self._scene = mujoco.MjvScene(model, maxgeom=_MAX_GEOMS)
+        self._rect = mujoco.MjrRect(0, 0, width, height)
         self._free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, FREE_CAMERA)
         self._wrist = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
         self._geom_body = model.geom_bodyid.copy()
@@ -59,7 +91,20 @@ class SceneRenderer:
         self._cullable = model.geom_group != _CULLED_GROUP
 
     def close(self) -> None:
-        self._renderer.close()
+        """Free the contexts (a renderer that shares them frees nothing)."""
+        if self._owner is None and self._context is not None and self._gl is not None:
+            with self._gl.as_current():  # as mujoco.Renderer frees them (a no-op once EGL is gone)
+                self._context.free()
+            self._gl.free()
+        self._gl = self._context = None
+
+    def _contexts(self) -> tuple[mujoco.GLContext, mujoco.MjrContext]:
+        """The contexts, current; RuntimeError once this renderer (or the one it shares) is closed."""
+        gl, context = self._gl, self._context
+        if gl is None or context is None or (self._owner is not None and self._owner._context is None):
+            raise RuntimeError("the renderer is closed")
+        gl.make_current()
+        return gl, context
 
     def place_free_camera(self, data: mujoco.MjData, T_base_cam: np.ndarray) -> None:
         """Put the free camera at ``T_base_cam`` (4, 4), OpenCV axes."""
@@ -74,7 +119,7 @@ class SceneRenderer:
         else:
             self.place_free_camera(data, T_base_cam)
             camera = self._cameras[self._free]
-        scene = self._renderer.scene
+        scene = self._scene
         mujoco.mjv_updateCamera(self.model, data, camera, scene)
         # a mono render projects with the average of the scene's two (stereo eye) cameras
         view = mujoco.mjv_averageCamera(scene.camera[0], scene.camera[1])
@@ -83,7 +128,7 @@ class SceneRenderer:
         kept = groups[out].copy()
         groups[out] = _CULLED_GROUP
         try:
-            self._renderer.update_scene(data, camera=camera, scene_option=self._option)
+            mujoco.mjv_updateScene(self.model, data, self._option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
         finally:
             groups[out] = kept
 
@@ -115,30 +160,58 @@ class SceneRenderer:
         )
         return np.any([d.min(axis=1) > _MARGIN_M for d in beyond], axis=0) & self._bounded
 
+    def _render(self, *, ids: bool) -> mujoco.MjrContext:
+        """Render the scene (with each geom's id as its colour when ``ids``: segmentation and depth)."""
+        _, context = self._contexts()
+        flags = self._scene.flags
+        kept = flags.copy()
+        if ids:  # also for depth, as mujoco.Renderer renders it: more accurate far away
+            flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = True
+        try:
+            mujoco.mjr_render(self._rect, self._scene, context)
+        finally:
+            np.copyto(flags, kept)
+        return context
+
     def rgb(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W, 3) uint8 image from the wrist camera, or from ``T_base_cam`` when given."""
         self._update_scene(data, T_base_cam)
-        return self._renderer.render().copy()
+        context = self._render(ids=False)
+        image = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(image, None, self._rect, context)
+        return np.flipud(image).copy()  # GL's rows run bottom up
 
     def depth(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W) float32 depth along the optical axis [m]."""
-        self._renderer.enable_depth_rendering()
-        try:
-            self._update_scene(data, T_base_cam)
-            return self._renderer.render().astype(np.float32)
-        finally:
-            self._renderer.disable_depth_rendering()
+        self._update_scene(data, T_base_cam)
+        context = self._render(ids=True)
+        buffer = np.empty((self.height, self.width), dtype=np.float32)
+        mujoco.mjr_readPixels(None, buffer, self._rect, context)
+        # the window depth back to metres, in mujoco.Renderer's float32 and float64 steps
+        extent = self.model.stat.extent
+        znear = np.float32(self.model.vis.map.znear * extent)
+        zfar = np.float32(self.model.vis.map.zfar * extent)
+        z = buffer.astype(np.float64)
+        if self._scene.camera[0].orthographic:
+            z = zfar - z * (zfar - znear)
+        else:  # perspective, reversed z
+            c = np.float32(-0.5) * (-(zfar + znear) / (zfar - znear)) - np.float32(0.5)
+            d = np.float32(-0.5) * (-(np.float32(2) * zfar * znear) / (zfar - znear))
+            z = d / (z + c)
+        return np.flipud(z.astype(np.float32)).copy()
 
     def body_ids(self, data: mujoco.MjData, T_base_cam: np.ndarray | None = None) -> np.ndarray:
         """(H, W) int32 id of the body seen at each pixel (-1 for background)."""
-        self._renderer.enable_segmentation_rendering()
-        try:
-            self._update_scene(data, T_base_cam)
-            seg = self._renderer.render()
-        finally:
-            self._renderer.disable_segmentation_rendering()
-        ids, types = seg[..., 0], seg[..., 1]
-        is_geom = (types == int(mujoco.mjtObj.mjOBJ_GEOM)) & (ids >= 0)
-        bodies = np.full(ids.shape, -1, dtype=np.int32)
-        bodies[is_geom] = self._geom_body[ids[is_geom]]
-        return bodies
+        self._update_scene(data, T_base_cam)
+        context = self._render(ids=True)
+        colours = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        mujoco.mjr_readPixels(colours, None, self._rect, context)
+        image = colours.astype(np.uint32)
+        segment = np.flipud(image[..., 0] + image[..., 1] * (2**8) + image[..., 2] * (2**16))  # 0: background
+        # a scene geom's segment id + 1 -> the body of its model geom (-1: background, not a geom)
+        body_of = np.full(self._scene.ngeom + 1, -1, dtype=np.int32)
+        geom = int(mujoco.mjtObj.mjOBJ_GEOM)
+        for g in self._scene.geoms[: self._scene.ngeom]:
+            if g.segid != -1 and g.objtype == geom and g.objid >= 0:
+                body_of[g.segid + 1] = self._geom_body[g.objid]
+        return body_of[segment]

@@ -273,7 +273,8 @@ class SimWorld:
         if renderer is None:
             width = max(16, self.intrinsics.width // downscale)
             height = max(16, self.intrinsics.height // downscale)
-            renderer = self._lookahead[downscale] = SceneRenderer(self.model, width=width, height=height)
+            renderer = SceneRenderer(self.model, width=width, height=height, share=self.renderer)
+            self._lookahead[downscale] = renderer
         scale = (self.intrinsics.width * self.intrinsics.height) / (renderer.width * renderer.height)
         bodies = renderer.body_ids(self.data, T_base_cam)
         target = self.built.object_bodies[self.scene.target.name]
