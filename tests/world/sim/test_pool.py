@@ -90,10 +90,22 @@ def test_the_pool_keeps_one_set_per_kind_for_the_kinds_returned_last():
     assert second_a.closed == 1
     pool.give_back("b", b)
     pool.give_back("c", c)  # beyond the size: the kind returned first is closed
-    assert a.closed == 1 and pool.take("a") is None
+    assert a.closed == 1
     assert pool.take("b") is b and pool.take("b") is None  # taken: the caller's now
+    assert pool.take("a") is None
     pool.clear()
     assert c.closed == 1 and b.closed == 0 and pool.take("c") is None
+
+
+def test_a_kind_the_pool_does_not_hold_first_closes_the_sets_its_own_would_push_out():
+    pool = ModelPool(size=2)
+    a, b = Renderers(), Renderers()
+    pool.give_back("a", a)
+    pool.give_back("b", b)
+    assert pool.take("c") is None  # the pool is full: "a", returned first, goes now
+    assert a.closed == 1 and b.closed == 0
+    assert pool.take("b") is b  # a kind it holds: nothing closed
+    assert pool.take("d") is None and b.closed == 0  # room for "d" already
 
 
 def test_the_kind_names_the_scene_robot_model_camera_and_marker_poses():

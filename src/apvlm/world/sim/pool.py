@@ -11,8 +11,11 @@ model is then, array for array, what a fresh compile of its placement gives, and
 plans as one would.
 
 A world holds what it took until it is closed; a world of the same kind built meanwhile
-compiles its own, and the pool keeps one set per kind, for the :data:`POOL_SIZE` kinds returned
-last.
+builds its own, and the pool keeps one set per kind, for the :data:`POOL_SIZE` kinds returned
+last. A set is about 150 MiB (the model 30-45 MiB, the GL and render contexts with the meshes
+uploaded the rest), so a world of a kind the pool does not hold first closes the sets that its
+own would push out: a process holds at most ``POOL_SIZE`` sets (one world's and the idle ones)
+while it has one world open.
 """
 
 from __future__ import annotations
@@ -36,9 +39,10 @@ from apvlm.world.sim.robots import CameraConfig, RobotSpec
 
 __all__ = ["POOL", "POOL_SIZE", "ModelPool", "Pooled", "model_kind"]
 
-POOL_SIZE = 3
-"""Kinds of world (scene, robot, ...) whose model and renderers a process keeps: a sweep's
-workers meet the scenes one after another, so a few cover the jobs in flight."""
+POOL_SIZE = 1
+"""Kinds of world (scene, robot, ...) whose model and renderers a process keeps: a sweep's jobs
+come scene after scene, so a worker's next job is mostly of the kind it just ran, and a kind it
+meets again loads its model from the disk cache (:mod:`~apvlm.world.sim.model_cache`)."""
 
 
 def model_kind(scene: Scene, robot: RobotSpec, robot_mjcf: Path, *, camera: CameraConfig, markers: MarkerLayout) -> str:
@@ -68,7 +72,8 @@ class Pooled:
     Attributes:
         built: The compiled model and its indices.
         renderer: The wrist camera's renderer (full resolution).
-        lookahead: Lower-resolution renderers by downscale, made when a world first needs one.
+        lookahead: Lower-resolution renderers by downscale, made when a world first needs one
+            (sharing the contexts of ``renderer``).
     """
 
     built: BuiltModel
@@ -88,11 +93,11 @@ class Pooled:
         place_objects(self.built, placement)
 
     def close(self) -> None:
-        """Release the renderers' GL contexts."""
-        self.renderer.close()
+        """Release the renderers' GL contexts (the look-ahead ones, which share them, first)."""
         for renderer in self.lookahead.values():
             renderer.close()
         self.lookahead.clear()
+        self.renderer.close()
 
 
 class ModelPool:
@@ -108,9 +113,18 @@ class ModelPool:
         self._lock = threading.Lock()
 
     def take(self, kind: str) -> Pooled | None:
-        """The idle set of ``kind``, now the caller's; None when there is none."""
+        """The idle set of ``kind``, now the caller's; None when there is none, after closing the
+        sets least recently returned that the caller's own set would push out when given back
+        (so they are not held beside the one it builds)."""
+        closing = []
         with self._lock:
-            return self._idle.pop(kind, None)
+            pooled = self._idle.pop(kind, None)
+            if pooled is None:
+                while self._idle and len(self._idle) >= self.size:
+                    closing.append(self._idle.popitem(last=False)[1])
+        for unused in closing:
+            unused.close()
+        return pooled
 
     def give_back(self, kind: str, pooled: Pooled) -> None:
         """Keep ``pooled`` for the next world of ``kind`` (closed instead when one is kept already)."""
