@@ -9,8 +9,8 @@ import os
 import pytest
 
 from apvlm.core.scene import load_scene
-from apvlm.world.sim.world import SimWorld
 from apvlm.world.sim.model_cache import CACHE_ENV
+from apvlm.world.sim.world import SimWorld
 from fake_servers import FakeOpenAI
 
 

@@ -9,6 +9,7 @@ prints nothing: the caller watches the steps through ``on_step``.
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 from collections.abc import Callable
@@ -263,10 +264,8 @@ def _preload_clients(options: RunOptions, registry: Registry) -> threading.Threa
 
     def preload() -> None:
         for spec in specs:
-            try:
+            with contextlib.suppress(Exception):  # imported again, and reported, when the client is made
                 preload_backend(spec)
-            except Exception:  # imported again, and reported, when the client is made
-                pass
 
     thread = threading.Thread(target=preload, name="apvlm-preload-sdk", daemon=True)
     thread.start()

@@ -212,7 +212,7 @@ def preload_backend(spec: str) -> None:
     import fails again, and is reported, in :func:`make_client`."""
     provider = spec.strip().partition(":")[0].strip().lower()
     if provider == "anthropic":
-        import apvlm.vlm.anthropic_backend  # noqa: F401
+        import apvlm.vlm.anthropic_backend
     elif provider in ("openai", "openai-compatible", "ollama", "gemini"):
         import apvlm.vlm.openai_backend  # noqa: F401
 

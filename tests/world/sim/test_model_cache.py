@@ -8,13 +8,13 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pytest
+from test_pool import SIDE_VIEW, differing
 
 from apvlm.core.scene import load_scene
 from apvlm.world.sim import model_cache
 from apvlm.world.sim.model_cache import CACHE_ENV, cache_folder, cache_key
 from apvlm.world.sim.pool import POOL
 from apvlm.world.sim.world import SimWorld
-from test_pool import SIDE_VIEW, differing
 
 
 def model_files(folder: Path) -> list[Path]:

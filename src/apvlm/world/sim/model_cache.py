@@ -11,7 +11,7 @@ then, array for array, what a fresh compile gives.
 
 The folder is ``$APVLM_MODEL_CACHE``, or ``apvlm/models`` in ``$XDG_CACHE_HOME`` (default
 ``~/.cache``); ``APVLM_MODEL_CACHE=off`` turns the cache off. A file is written to a temporary
-name and renamed, so a reader never sees half of one; a file that does not load (cut short,
+name and renamed (:func:`~apvlm.core.files.write_atomic`), so a reader never sees half of one; a file that does not load (cut short,
 corrupt, of another MuJoCo) is compiled again and replaced, and a folder that cannot be written
 leaves the world compiled, not failed. The folder is kept under :data:`MAX_BYTES`: after each
 write the files used least recently (by modification time, which a load renews) go.
@@ -19,17 +19,26 @@ write the files used least recently (by modification time, which a load renews) 
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
-import tempfile
 from collections.abc import Mapping
 from pathlib import Path
 
 import mujoco
+import numpy as np
 
+from apvlm.core.files import write_atomic
 from apvlm.perception.marker_layout import MarkerLayout
-from apvlm.world.sim.builder import BuiltModel, build_model, index_model, place_objects, robot_spec_file, user_statistics
+from apvlm.world.sim.builder import (
+    BuiltModel,
+    build_model,
+    index_model,
+    place_objects,
+    robot_spec_file,
+    user_statistics,
+)
 from apvlm.world.sim.placement import Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
 
@@ -143,27 +152,20 @@ def _load(path: Path) -> mujoco.MjModel | None:
         model = mujoco.MjModel.from_binary_path(str(path))
     except Exception:  # cut short, corrupt, another MuJoCo's: compiled again and replaced
         return None
-    try:
+    with contextlib.suppress(OSError):
         os.utime(path)  # used now: the last to go
-    except OSError:
-        pass
     return model
 
 
 def _save(model: mujoco.MjModel, path: Path) -> None:
-    """Write ``model`` to ``path`` whole or not at all, then bound the folder; a folder that
-    cannot be written is left as it is."""
+    """Write ``model`` to ``path`` whole or not at all (:func:`~apvlm.core.files.write_atomic`),
+    then bound the folder; a folder that cannot be written is left as it is."""
+    buffer = np.empty(mujoco.mj_sizeModel(model), dtype=np.uint8)
+    mujoco.mj_saveModel(model, None, buffer)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=".", suffix=_SUFFIX + ".part")
-        os.close(fd)
+        write_atomic(path, buffer.tobytes())
     except OSError:
-        return
-    try:
-        mujoco.mj_saveModel(model, temporary, None)
-        os.replace(temporary, path)
-    except Exception:
-        Path(temporary).unlink(missing_ok=True)
         return
     _bound(path.parent, keep=path)
 

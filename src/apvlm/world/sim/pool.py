@@ -1,9 +1,10 @@
 """Compiled models and their renderers, kept by a process for the next world of the same scene.
 
 A world's model is compiled from the robot's MJCF, the table, the markers, the wrist camera and
-the scene's objects (:func:`~apvlm.world.sim.builder.build_model`, 0.1-0.5 s), and each of its
-renderers is a GL context (0.13-0.15 s to make, more on a busy machine, and llvmpipe compiles its
-shaders at a context's first frames). Two worlds of the same scene, robot, robot model, camera and
+the scene's objects (:func:`~apvlm.world.sim.builder.build_model`, 1.5-2 s on a 2-core machine,
+or 0.15-0.25 s to load from the disk cache, :mod:`~apvlm.world.sim.model_cache`), and its
+renderer is a GL context with the meshes uploaded (0.2-0.5 s to make, more on a busy machine,
+and llvmpipe compiles its shaders at a context's first frames). Two worlds of the same scene, robot, robot model, camera and
 markers differ only in where the trial's jitter puts the objects, which are static bodies. So a
 closed world hands its model and renderers to :data:`POOL`, and the next world of that kind in the
 process takes them and moves the objects (:func:`~apvlm.world.sim.builder.place_objects`): the

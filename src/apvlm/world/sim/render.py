@@ -21,6 +21,8 @@ conversions), with the contexts shared.
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 import numpy as np
 
@@ -31,8 +33,20 @@ from apvlm.world.sim.builder import FREE_CAMERA, WRIST_CAMERA
 
 __all__ = ["SceneRenderer"]
 
-_MAX_GEOMS = 10_000
-"""The scene's room for geoms (as :class:`mujoco.Renderer`'s)."""
+
+@functools.cache
+def _gl_context_class() -> type[mujoco.GLContext]:
+    """MuJoCo's GL context without a finaliser of its own, as :class:`mujoco.Renderer` makes
+    it: the renderer frees the render context inside it first, then it (a collector that finds
+    both unreferenced would otherwise run either finaliser first)."""
+    return type("RendererGLContext", (mujoco.GLContext,), {"__del__": lambda self: None})
+
+
+def _scene_room(model: mujoco.MjModel) -> int:
+    """Geoms a scene has room for: twice one for each geom, site, tendon and body of the model,
+    and 100, where :class:`mujoco.Renderer` allots 10,000 (8.6 MiB a scene, for about 150 used)."""
+    return 2 * (model.ngeom + model.nsite + model.ntendon + model.nbody) + 100
+
 
 _CULLED_GROUP = mujoco.mjNGROUP - 1
 """The geom group a culled geom is moved to while the scene is built (the renderer hides it)."""
@@ -57,21 +71,25 @@ class SceneRenderer:
     def __init__(self, model: mujoco.MjModel, *, width: int, height: int, share: SceneRenderer | None = None) -> None:
         buffer = model.vis.global_
         if width > buffer.offwidth or height > buffer.offheight:
-            raise ConfigError(f"{width} x {height} px exceeds the offscreen buffer, {buffer.offwidth} x {buffer.offheight}")
+            raise ConfigError(
+                f"{width} x {height} px exceeds the offscreen buffer, {buffer.offwidth} x {buffer.offheight}"
+            )
         if share is not None and share.model is not model:
             raise ConfigError("a renderer shares the contexts of a renderer of the same model only")
-        self.model = model
+        self.model: mujoco.MjModel = model
         self.width, self.height = width, height
         self._owner = share
         if share is None:
-            self._gl: mujoco.GLContext | None = mujoco.GLContext(width, height)
+            self._gl: mujoco.GLContext | None = _gl_context_class()(width, height)
             self._gl.make_current()
-            self._context: mujoco.MjrContext | None = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_150.value)
+            self._context: mujoco.MjrContext | None = mujoco.MjrContext(
+                model, mujoco.mjtFontScale.mjFONTSCALE_150.value
+            )
             mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN.value, self._context)
             self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR
         else:
             self._gl, self._context = share._gl, share._context
-        self._scene = mujoco.MjvScene(model, maxgeom=_MAX_GEOMS)
+        self._scene = mujoco.MjvScene(model, maxgeom=_scene_room(model))
         self._rect = mujoco.MjrRect(0, 0, width, height)
         self._free = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, FREE_CAMERA)
         self._wrist = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, WRIST_CAMERA)
@@ -97,6 +115,10 @@ class SceneRenderer:
                 self._context.free()
             self._gl.free()
         self._gl = self._context = None
+
+    def __del__(self) -> None:  # a renderer never closed frees its contexts in the right order too
+        if "_context" in self.__dict__:
+            self.close()
 
     def _contexts(self) -> tuple[mujoco.GLContext, mujoco.MjrContext]:
         """The contexts, current; RuntimeError once this renderer (or the one it shares) is closed."""
@@ -131,6 +153,8 @@ class SceneRenderer:
             mujoco.mjv_updateScene(self.model, data, self._option, None, camera, mujoco.mjtCatBit.mjCAT_ALL, scene)
         finally:
             groups[out] = kept
+        if scene.ngeom >= scene.maxgeom:  # a full scene drops geoms: never an image without them
+            raise RuntimeError(f"the scene has room for {scene.maxgeom} geoms, and the view has more")
 
     def _outside_view(self, data: mujoco.MjData, view: mujoco.MjvGLCamera) -> np.ndarray:
         """(ngeom,) whether each geom's bounding box lies wholly outside the view frustum.
