@@ -1,8 +1,8 @@
 """What the framework itself costs, against an instant VLM: per iteration, per refused target, at
 start-up, per sweep episode, in memory. Prints JSON.
 
-Run: ``python benchmarks/framework.py [--repeats 5] [--table1]`` (a few minutes on a quiet 2-core
-machine, by estimate; ``--repeats 3`` took 25 minutes at a load average of 10; ``--table1`` adds
+Run: ``python benchmarks/framework.py [--repeats 5] [--table1] [--skip-sweep | --runs-only]`` (a
+few minutes on a quiet 2-core machine, by estimate; ``--repeats 3`` took 25 minutes at a load average of 10; ``--table1`` adds
 the whole Table I protocol, 160 episodes, about 2 minutes when quiet). Put another tree first
 on ``PYTHONPATH`` to measure its code with the same script: everything is measured from outside
 (``apvlm`` subprocesses, the records they write, the public methods of the simulated world), so
@@ -34,6 +34,8 @@ The figures (``min`` and ``median`` over ``--repeats`` runs where a figure is re
     - ``refused_moves``, ``vlm_calls``: of the first run (what the replies led to);
     - ``cold_start_s``: from starting the ``apvlm run`` process to its first chat-completions
       request arriving at the server (the analyzer's call on the home view: the first iteration);
+      the compiled model is in the disk cache by then (this script builds its own world of the
+      case first), as for every run but the first of a scene after an install or an edit;
     - ``wall_s``: the whole ``apvlm run``, episode page included;
     - ``peak_rss_mib``: the run process's peak resident memory (``ru_maxrss`` from ``wait4``).
 - ``refused_target_ms``: ``SimWorld.move_camera`` to targets it refuses, timed from the home view
@@ -418,6 +420,9 @@ def main() -> str:
     parser.add_argument("--refusals", type=int, default=5, help="refused targets of each kind (default 5)")
     parser.add_argument("--table1", action="store_true", help="also time the whole Table I protocol (2 workers)")
     parser.add_argument("--skip-sweep", action="store_true", help="no sweep figures (a quicker run)")
+    parser.add_argument(
+        "--runs-only", action="store_true", help="only the apvlm run figures (start-up, per iteration, peak memory)"
+    )
     args = parser.parse_args()
     report: dict[str, Any] = {
         "apvlm": str(Path(apvlm.__file__).parent),
@@ -437,11 +442,12 @@ def main() -> str:
                 report["runs"][f"{robot} {space}"] = measure_runs(server, robot, space, args.repeats, folder)
         finally:
             server.close()
-        log("refused targets")
-        report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
-        log("apvlm --help")
-        report["help_ms"] = measure_help()
-        if not args.skip_sweep:
+        if not args.runs_only:
+            log("refused targets")
+            report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
+            log("apvlm --help")
+            report["help_ms"] = measure_help()
+        if not (args.skip_sweep or args.runs_only):
             log("apvlm eval, 1 and 2 workers")
             one, two = (measure_sweep(w, 2, folder) for w in (1, 2))
             sweep: dict[str, Any] = {"protocol": "table1 --vlm oracle --trials 2", "workers_1": one, "workers_2": two}
