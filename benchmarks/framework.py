@@ -26,8 +26,8 @@ The figures (``min`` and ``median`` over ``--repeats`` runs where a figure is re
       (their records' ``latency_s``, which includes encoding the images and the reply schema);
     - ``rgb_render_ms``: one RGB render of the wrist camera (``SimWorld.observe(depth=False)``,
       640 x 480), in this process, with the arm posed by IK at the camera pose of each of the
-      run's views after home (median of 3 renders per pose, mean over the poses), measured right
-      after each run;
+      run's views after home (median of 3 renders per pose, mean over the poses), measured after
+      all the runs;
     - ``framework_renders``: ``framework_ms / rgb_render_ms``; ``beyond_render_renders``:
       ``(framework_ms - rgb_render_ms) / rgb_render_ms``, the iteration's own work apart from the
       one RGB image it needs, in such renders;
@@ -38,6 +38,9 @@ The figures (``min`` and ``median`` over ``--repeats`` runs where a figure is re
       case first), as for every run but the first of a scene after an install or an edit;
     - ``wall_s``: the whole ``apvlm run``, episode page included;
     - ``peak_rss_mib``: the run process's peak resident memory (``ru_maxrss`` from ``wait4``).
+      Linux counts in it the resident memory of the process it was forked from, as it was before
+      the ``exec``: so every run is made before this process builds a world (a world and the
+      pool's idle ones made this figure 530-565 MiB for the runs after the first case).
 - ``refused_target_ms``: ``SimWorld.move_camera`` to targets it refuses, timed from the home view
   (3Dx candidates of ``mug_inclined`` seed 0 in a fixed shuffled order; ones outside the
   workspace, refused without planning, skipped; after an accepted one the arm is put back at home
@@ -306,35 +309,52 @@ def rgb_render_s(world: SimWorld, poses: list[np.ndarray]) -> float:
     return float(np.mean(times))
 
 
-def measure_runs(server: InstantServer, robot: str, space: str, repeats: int, folder: str) -> dict[str, Any]:
-    """``apvlm run`` against the server, ``repeats`` times; the ``runs`` figures of the module docs."""
+@dataclass
+class Run:
+    """One ``apvlm run`` of a case: the process, its record and when its first request arrived."""
+
+    child: Child
+    record: dict[str, Any]
+    first_request: float
+
+
+def run_case(server: InstantServer, robot: str, space: str, repeats: int, folder: str) -> list[Run]:
+    """``apvlm run`` against the server, ``repeats`` times, after building the case's world once
+    in a process of its own (which fills the disk cache of compiled models, as any earlier run
+    would)."""
+    warm = "from apvlm.core.scene import load_scene; from apvlm.world.sim.world import SimWorld; "
+    warm += f"SimWorld(load_scene({SCENE!r}), {robot!r}, seed={SEED}).close()"
+    run_child([sys.executable, "-c", warm], child_env(), cwd=folder)
     out = Path(folder) / f"{robot}_{space}"
     args = [*apvlm_command(), "run", "--scene", SCENE, "--robot", robot, "--action-space", space]
     args += ["--vlm", f"openai:{MODEL}", "--seed", str(SEED), "--out", str(out), "--overwrite"]
+    runs = []
+    for _ in range(repeats):
+        server.reset()
+        child = run_child(args, child_env(server), cwd=folder)
+        runs.append(Run(child, json.loads((out / "episode.json").read_text()), server.arrivals[0][0]))
+    return runs
+
+
+def run_figures(robot: str, runs: list[Run]) -> dict[str, Any]:
+    """The ``runs`` figures of the module docs, the renders measured in this process now."""
     figures: dict[str, list[float]] = {k: [] for k in ("iteration", "framework", "render", "cold", "wall", "rss")}
-    first: dict[str, Any] = {}
     with SimWorld(load_scene(SCENE), robot, seed=SEED) as world:
-        for _ in range(repeats):
-            server.reset()
-            child = run_child(args, child_env(server), cwd=folder)
-            record = json.loads((out / "episode.json").read_text())
-            walls, own = iterations(record)
-            poses = [Pose.model_validate(step["camera"]).matrix() for step in record["steps"][1:]]
+        for run in runs:
+            walls, own = iterations(run.record)
+            poses = [Pose.model_validate(step["camera"]).matrix() for step in run.record["steps"][1:]]
             figures["iteration"].append(1e3 * float(np.mean(walls)))
             figures["framework"].append(1e3 * float(np.mean(own)))
             figures["render"].append(1e3 * rgb_render_s(world, poses))
-            figures["cold"].append(server.arrivals[0][0] - child.started)
-            figures["wall"].append(child.wall_s)
-            figures["rss"].append(child.peak_rss_mib)
-            if not first:
-                first = {
-                    "iterations": len(walls),
-                    "vlm_calls": sum(len(step["calls"]) for step in record["steps"]),
-                    "refused_moves": sum("refused (" in a for step in record["steps"] for a in step["attempts"]),
-                }
+            figures["cold"].append(run.first_request - run.child.started)
+            figures["wall"].append(run.child.wall_s)
+            figures["rss"].append(run.child.peak_rss_mib)
+    steps = runs[0].record["steps"]
     ratio = [f / r for f, r in zip(figures["framework"], figures["render"], strict=True)]
     return {
-        **first,
+        "iterations": len(steps) - 1,
+        "vlm_calls": sum(len(step["calls"]) for step in steps),
+        "refused_moves": sum("refused (" in a for step in steps for a in step["attempts"]),
         "iteration_ms": spread(figures["iteration"]),
         "framework_ms": spread(figures["framework"]),
         "rgb_render_ms": spread(figures["render"]),
@@ -435,13 +455,15 @@ def main() -> str:
     }
     with tempfile.TemporaryDirectory(prefix="apvlm-bench-") as folder:
         server = InstantServer()
-        try:
-            report["runs"] = {}
+        try:  # every run before this process builds a world (see the module docs: peak_rss_mib)
+            runs = {}
             for robot, space in CASES:
                 log(f"apvlm run {robot} {space}, {args.repeats} times")
-                report["runs"][f"{robot} {space}"] = measure_runs(server, robot, space, args.repeats, folder)
+                runs[robot, space] = run_case(server, robot, space, args.repeats, folder)
         finally:
             server.close()
+        log("renders at the runs' views")
+        report["runs"] = {f"{robot} {space}": run_figures(robot, r) for (robot, space), r in runs.items()}
         if not args.runs_only:
             log("refused targets")
             report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
