@@ -55,17 +55,19 @@ def test_a_world_loaded_from_the_cache_is_a_fresh_world_of_its_trial(name, robot
 @pytest.mark.slow
 def test_a_file_that_does_not_load_is_compiled_again_and_replaced(tmp_path, monkeypatch):
     scene = load_scene("tin_upright")
-    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path / "models"))
+    monkeypatch.chdir(tmp_path)  # MuJoCo logs the truncated file to MUJOCO_LOG.TXT here
     POOL.clear()
     SimWorld(scene, "ur5e", seed=1).close()
     POOL.clear()
-    (saved,) = model_files(tmp_path)
+    (saved,) = model_files(tmp_path / "models")
     whole = saved.read_bytes()
     saved.write_bytes(whole[: len(whole) // 2])  # cut short
     world = SimWorld(scene, "ur5e", seed=1)
     world.close()
     POOL.clear()
     assert saved.read_bytes() == whole
+    assert "Truncated model file" in (tmp_path / "MUJOCO_LOG.TXT").read_text()
 
 
 def test_the_folder_is_the_variables_or_the_users_cache_or_none():
