@@ -1,10 +1,11 @@
 """What the framework itself costs, against an instant VLM: per iteration, per refused target, at
 start-up, per sweep episode, in memory. Prints JSON.
 
-Run: ``python benchmarks/framework.py [--repeats 5] [--table1]`` (a few minutes on a quiet 2-core
-machine, by estimate; ``--repeats 3`` took 25 minutes at a load average of 10; ``--table1`` adds
-the whole Table I protocol, 160 episodes, about 2 minutes when quiet; ``--only-refusals`` gives
-``refused_target_ms`` alone, in under a minute). Put another tree first
+Run: ``python benchmarks/framework.py [--repeats 5] [--table1] [--only PART ...]`` (a few
+minutes on a quiet 2-core machine, by estimate; ``--repeats 3`` took 25 minutes at a load average
+of 10; ``--table1`` adds the whole Table I protocol, 160 episodes, about 2 minutes when quiet;
+``--only`` measures some of the parts, ``runs``, ``refusals``, ``help`` and ``sweep``:
+``--only refusals`` takes under a minute). Put another tree first
 on ``PYTHONPATH`` to measure its code with the same script: everything is measured from outside
 (``apvlm`` subprocesses, the records they write, the public methods of the simulated world), so
 the script needs nothing of the code it measures beyond its command line and records.
@@ -27,16 +28,21 @@ The figures (``min`` and ``median`` over ``--repeats`` runs where a figure is re
       (their records' ``latency_s``, which includes encoding the images and the reply schema);
     - ``rgb_render_ms``: one RGB render of the wrist camera (``SimWorld.observe(depth=False)``,
       640 x 480), in this process, with the arm posed by IK at the camera pose of each of the
-      run's views after home (median of 3 renders per pose, mean over the poses), measured right
-      after each run;
+      run's views after home (median of 3 renders per pose, mean over the poses), measured after
+      all the runs;
     - ``framework_renders``: ``framework_ms / rgb_render_ms``; ``beyond_render_renders``:
       ``(framework_ms - rgb_render_ms) / rgb_render_ms``, the iteration's own work apart from the
       one RGB image it needs, in such renders;
     - ``refused_moves``, ``vlm_calls``: of the first run (what the replies led to);
     - ``cold_start_s``: from starting the ``apvlm run`` process to its first chat-completions
       request arriving at the server (the analyzer's call on the home view: the first iteration);
+      the compiled model is in the disk cache by then (this script builds its own world of the
+      case first), as for every run but the first of a scene after an install or an edit;
     - ``wall_s``: the whole ``apvlm run``, episode page included;
     - ``peak_rss_mib``: the run process's peak resident memory (``ru_maxrss`` from ``wait4``).
+      Linux counts in it the resident memory of the process it was forked from, as it was before
+      the ``exec``: so every run is made before this process builds a world (a world and the
+      pool's idle ones made this figure 530-565 MiB for the runs after the first case).
 - ``refused_target_ms``: ``SimWorld.move_camera`` to targets it refuses, timed from the home view
   (3Dx candidates of ``mug_inclined`` seed 0 in a fixed shuffled order; ones outside the
   workspace, refused without planning, skipped; after an accepted one the arm is put back at home
@@ -91,6 +97,8 @@ from apvlm.world.sim.world import SimWorld
 SCENE = "mug_inclined"
 SEED = 0
 CASES = (("panda", "3Dx"), ("ur5e", "3Dx"), ("panda", "2DA"))
+PARTS = ("runs", "refusals", "help", "sweep")
+"""What ``--only`` can choose: the apvlm runs, the refused targets, ``--help``, the sweeps."""
 MODEL = "gpt-4o"
 
 _NEVER_ANSWERS = {"answerable": False, "answer": "", "confidence": 0.0}
@@ -305,35 +313,52 @@ def rgb_render_s(world: SimWorld, poses: list[np.ndarray]) -> float:
     return float(np.mean(times))
 
 
-def measure_runs(server: InstantServer, robot: str, space: str, repeats: int, folder: str) -> dict[str, Any]:
-    """``apvlm run`` against the server, ``repeats`` times; the ``runs`` figures of the module docs."""
+@dataclass
+class Run:
+    """One ``apvlm run`` of a case: the process, its record and when its first request arrived."""
+
+    child: Child
+    record: dict[str, Any]
+    first_request: float
+
+
+def run_case(server: InstantServer, robot: str, space: str, repeats: int, folder: str) -> list[Run]:
+    """``apvlm run`` against the server, ``repeats`` times, after building the case's world once
+    in a process of its own (which fills the disk cache of compiled models, as any earlier run
+    would)."""
+    warm = "from apvlm.core.scene import load_scene; from apvlm.world.sim.world import SimWorld; "
+    warm += f"SimWorld(load_scene({SCENE!r}), {robot!r}, seed={SEED}).close()"
+    run_child([sys.executable, "-c", warm], child_env(), cwd=folder)
     out = Path(folder) / f"{robot}_{space}"
     args = [*apvlm_command(), "run", "--scene", SCENE, "--robot", robot, "--action-space", space]
     args += ["--vlm", f"openai:{MODEL}", "--seed", str(SEED), "--out", str(out), "--overwrite"]
+    runs = []
+    for _ in range(repeats):
+        server.reset()
+        child = run_child(args, child_env(server), cwd=folder)
+        runs.append(Run(child, json.loads((out / "episode.json").read_text()), server.arrivals[0][0]))
+    return runs
+
+
+def run_figures(robot: str, runs: list[Run]) -> dict[str, Any]:
+    """The ``runs`` figures of the module docs, the renders measured in this process now."""
     figures: dict[str, list[float]] = {k: [] for k in ("iteration", "framework", "render", "cold", "wall", "rss")}
-    first: dict[str, Any] = {}
     with SimWorld(load_scene(SCENE), robot, seed=SEED) as world:
-        for _ in range(repeats):
-            server.reset()
-            child = run_child(args, child_env(server), cwd=folder)
-            record = json.loads((out / "episode.json").read_text())
-            walls, own = iterations(record)
-            poses = [Pose.model_validate(step["camera"]).matrix() for step in record["steps"][1:]]
+        for run in runs:
+            walls, own = iterations(run.record)
+            poses = [Pose.model_validate(step["camera"]).matrix() for step in run.record["steps"][1:]]
             figures["iteration"].append(1e3 * float(np.mean(walls)))
             figures["framework"].append(1e3 * float(np.mean(own)))
             figures["render"].append(1e3 * rgb_render_s(world, poses))
-            figures["cold"].append(server.arrivals[0][0] - child.started)
-            figures["wall"].append(child.wall_s)
-            figures["rss"].append(child.peak_rss_mib)
-            if not first:
-                first = {
-                    "iterations": len(walls),
-                    "vlm_calls": sum(len(step["calls"]) for step in record["steps"]),
-                    "refused_moves": sum("refused (" in a for step in record["steps"] for a in step["attempts"]),
-                }
+            figures["cold"].append(run.first_request - run.child.started)
+            figures["wall"].append(run.child.wall_s)
+            figures["rss"].append(run.child.peak_rss_mib)
+    steps = runs[0].record["steps"]
     ratio = [f / r for f, r in zip(figures["framework"], figures["render"], strict=True)]
     return {
-        **first,
+        "iterations": len(steps) - 1,
+        "vlm_calls": sum(len(step["calls"]) for step in steps),
+        "refused_moves": sum("refused (" in a for step in steps for a in step["attempts"]),
         "iteration_ms": spread(figures["iteration"]),
         "framework_ms": spread(figures["framework"]),
         "rgb_render_ms": spread(figures["render"]),
@@ -418,8 +443,14 @@ def main() -> str:
     parser.add_argument("--repeats", type=int, default=5, help="apvlm runs per case (default 5)")
     parser.add_argument("--refusals", type=int, default=5, help="refused targets of each kind (default 5)")
     parser.add_argument("--table1", action="store_true", help="also time the whole Table I protocol (2 workers)")
-    parser.add_argument("--skip-sweep", action="store_true", help="no sweep figures (a quicker run)")
-    parser.add_argument("--only-refusals", action="store_true", help="only the refused-target figures")
+    parser.add_argument(
+        "--only",
+        nargs="+",
+        choices=PARTS,
+        default=list(PARTS),
+        metavar="PART",
+        help=f"measure these parts only (default all: {', '.join(PARTS)})",
+    )
     args = parser.parse_args()
     report: dict[str, Any] = {
         "apvlm": str(Path(apvlm.__file__).parent),
@@ -430,24 +461,25 @@ def main() -> str:
         "seed": SEED,
         "repeats": args.repeats,
     }
-    if args.only_refusals:
-        log("refused targets")
-        report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
-        return json.dumps(report, indent=2)
     with tempfile.TemporaryDirectory(prefix="apvlm-bench-") as folder:
-        server = InstantServer()
-        try:
-            report["runs"] = {}
-            for robot, space in CASES:
-                log(f"apvlm run {robot} {space}, {args.repeats} times")
-                report["runs"][f"{robot} {space}"] = measure_runs(server, robot, space, args.repeats, folder)
-        finally:
-            server.close()
-        log("refused targets")
-        report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
-        log("apvlm --help")
-        report["help_ms"] = measure_help()
-        if not args.skip_sweep:
+        if "runs" in args.only:
+            server = InstantServer()
+            try:  # every run before this process builds a world (see the module docs: peak_rss_mib)
+                runs = {}
+                for robot, space in CASES:
+                    log(f"apvlm run {robot} {space}, {args.repeats} times")
+                    runs[robot, space] = run_case(server, robot, space, args.repeats, folder)
+            finally:
+                server.close()
+            log("renders at the runs' views")
+            report["runs"] = {f"{robot} {space}": run_figures(robot, r) for (robot, space), r in runs.items()}
+        if "refusals" in args.only:
+            log("refused targets")
+            report["refused_target_ms"] = {robot: measure_refusals(robot, args.refusals) for robot in ("panda", "ur5e")}
+        if "help" in args.only:
+            log("apvlm --help")
+            report["help_ms"] = measure_help()
+        if "sweep" in args.only:
             log("apvlm eval, 1 and 2 workers")
             one, two = (measure_sweep(w, 2, folder) for w in (1, 2))
             sweep: dict[str, Any] = {"protocol": "table1 --vlm oracle --trials 2", "workers_1": one, "workers_2": two}

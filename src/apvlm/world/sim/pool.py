@@ -1,9 +1,10 @@
 """Compiled models and their renderers, kept by a process for the next world of the same scene.
 
 A world's model is compiled from the robot's MJCF, the table, the markers, the wrist camera and
-the scene's objects (:func:`~apvlm.world.sim.builder.build_model`, 0.1-0.5 s), and each of its
-renderers is a GL context (0.13-0.15 s to make, more on a busy machine, and llvmpipe compiles its
-shaders at a context's first frames). Two worlds of the same scene, robot, robot model, camera and
+the scene's objects (:func:`~apvlm.world.sim.builder.build_model`, 1.5-2 s on a 2-core machine,
+or 0.15-0.25 s to load from the disk cache, :mod:`~apvlm.world.sim.model_cache`), and its
+renderer is a GL context with the meshes uploaded (0.2-0.5 s to make, more on a busy machine,
+and llvmpipe compiles its shaders at a context's first frames). Two worlds of the same scene, robot, robot model, camera and
 markers differ only in where the trial's jitter puts the objects, which are static bodies. So a
 closed world hands its model and renderers to :data:`POOL`, and the next world of that kind in the
 process takes them and moves the objects (:func:`~apvlm.world.sim.builder.place_objects`): the
@@ -11,8 +12,11 @@ model is then, array for array, what a fresh compile of its placement gives, and
 plans as one would.
 
 A world holds what it took until it is closed; a world of the same kind built meanwhile
-compiles its own, and the pool keeps one set per kind, for the :data:`POOL_SIZE` kinds returned
-last.
+builds its own, and the pool keeps one set per kind, for the :data:`POOL_SIZE` kinds returned
+last. A set is about 150 MiB (the model 30-45 MiB, the GL and render contexts with the meshes
+uploaded the rest), so a world of a kind the pool does not hold first closes the sets that its
+own would push out: a process holds at most ``POOL_SIZE`` sets (one world's and the idle ones)
+while it has one world open.
 """
 
 from __future__ import annotations
@@ -36,9 +40,10 @@ from apvlm.world.sim.robots import CameraConfig, RobotSpec
 
 __all__ = ["POOL", "POOL_SIZE", "ModelPool", "Pooled", "model_kind"]
 
-POOL_SIZE = 3
-"""Kinds of world (scene, robot, ...) whose model and renderers a process keeps: a sweep's
-workers meet the scenes one after another, so a few cover the jobs in flight."""
+POOL_SIZE = 1
+"""Kinds of world (scene, robot, ...) whose model and renderers a process keeps: a sweep's jobs
+come scene after scene, so a worker's next job is mostly of the kind it just ran, and a kind it
+meets again loads its model from the disk cache (:mod:`~apvlm.world.sim.model_cache`)."""
 
 
 def model_kind(scene: Scene, robot: RobotSpec, robot_mjcf: Path, *, camera: CameraConfig, markers: MarkerLayout) -> str:
@@ -68,7 +73,8 @@ class Pooled:
     Attributes:
         built: The compiled model and its indices.
         renderer: The wrist camera's renderer (full resolution).
-        lookahead: Lower-resolution renderers by downscale, made when a world first needs one.
+        lookahead: Lower-resolution renderers by downscale, made when a world first needs one
+            (sharing the contexts of ``renderer``).
     """
 
     built: BuiltModel
@@ -88,11 +94,11 @@ class Pooled:
         place_objects(self.built, placement)
 
     def close(self) -> None:
-        """Release the renderers' GL contexts."""
-        self.renderer.close()
+        """Release the renderers' GL contexts (the look-ahead ones, which share them, first)."""
         for renderer in self.lookahead.values():
             renderer.close()
         self.lookahead.clear()
+        self.renderer.close()
 
 
 class ModelPool:
@@ -108,9 +114,18 @@ class ModelPool:
         self._lock = threading.Lock()
 
     def take(self, kind: str) -> Pooled | None:
-        """The idle set of ``kind``, now the caller's; None when there is none."""
+        """The idle set of ``kind``, now the caller's; None when there is none, after closing the
+        sets least recently returned that the caller's own set would push out when given back
+        (so they are not held beside the one it builds)."""
+        closing = []
         with self._lock:
-            return self._idle.pop(kind, None)
+            pooled = self._idle.pop(kind, None)
+            if pooled is None:
+                while self._idle and len(self._idle) >= self.size:
+                    closing.append(self._idle.popitem(last=False)[1])
+        for unused in closing:
+            unused.close()
+        return pooled
 
     def give_back(self, kind: str, pooled: Pooled) -> None:
         """Keep ``pooled`` for the next world of ``kind`` (closed instead when one is kept already)."""

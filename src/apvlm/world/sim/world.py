@@ -28,7 +28,8 @@ from apvlm.perception.camera import Intrinsics
 from apvlm.perception.marker_layout import MarkerLayout, default_layout
 from apvlm.world.ground_truth import ObjectPose
 from apvlm.world.protocol import HOME_POSITION, Motion, Observation, PlanCheck, WorkspaceBounds, home_pose
-from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop, build_model
+from apvlm.world.sim.builder import TABLE, BuiltModel, TableTop
+from apvlm.world.sim.model_cache import cached_model
 from apvlm.world.sim.models import resolve_model
 from apvlm.world.sim.motion import MotionPlanner, Plan
 from apvlm.world.sim.placement import Placement, place_scene
@@ -92,7 +93,9 @@ class SimWorld:
         self._kind = model_kind(scene, self.robot, mjcf, camera=self.camera, markers=self.markers)
         pooled = POOL.take(self._kind)
         if pooled is None:
-            built = build_model(mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers)
+            built = cached_model(
+                mjcf, self.robot, self.placement, camera=self.camera, markers=self.markers, kind=self._kind
+            )
             renderer = SceneRenderer(
                 built.model, width=camera.width, height=camera.height, supersample=camera.supersample
             )
@@ -273,7 +276,8 @@ class SimWorld:
         if renderer is None:
             width = max(16, self.intrinsics.width // downscale)
             height = max(16, self.intrinsics.height // downscale)
-            renderer = self._lookahead[downscale] = SceneRenderer(self.model, width=width, height=height)
+            renderer = SceneRenderer(self.model, width=width, height=height, share=self.renderer)
+            self._lookahead[downscale] = renderer
         scale = (self.intrinsics.width * self.intrinsics.height) / (renderer.width * renderer.height)
         bodies = renderer.body_ids(self.data, T_base_cam)
         target = self.built.object_bodies[self.scene.target.name]
