@@ -2,6 +2,9 @@
 arrays, renders and plans as a fresh compile, and a pool that keeps one set per kind."""
 
 import dataclasses
+import os
+import subprocess
+import sys
 
 import mujoco
 import numpy as np
@@ -124,3 +127,33 @@ def test_the_kind_names_the_scene_robot_model_camera_and_marker_poses():
         ),
     ]
     assert kind not in others and len(set(others)) == len(others)
+
+
+_AT_EXIT = """
+import mujoco.egl
+from apvlm.core.scene import load_scene
+from apvlm.world.sim.render import SceneRenderer
+from apvlm.world.sim.world import SimWorld
+
+close = SceneRenderer.close
+
+
+def close_and_tell(self):
+    print("closed with the display", "there" if mujoco.egl.EGL_DISPLAY is not None else "gone", flush=True)
+    close(self)
+
+
+SceneRenderer.close = close_and_tell
+SimWorld(load_scene("tin_upright"), "ur5e", seed=0).close()  # the pool keeps its renderer
+print("exiting", flush=True)
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(os.environ.get("MUJOCO_GL") != "egl", reason="the EGL display's exit handler")
+def test_the_pool_closes_its_renderers_at_exit_before_the_egl_display_goes(tmp_path):
+    done = subprocess.run([sys.executable, "-c", _AT_EXIT], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "exiting" and len(lines) > 1  # closed at exit, not before
+    assert set(lines[1:]) == {"closed with the display there"}

@@ -112,6 +112,7 @@ class ModelPool:
         self.size = size
         self._idle: OrderedDict[str, Pooled] = OrderedDict()
         self._lock = threading.Lock()
+        self._closes_at_exit = False
 
     def take(self, kind: str) -> Pooled | None:
         """The idle set of ``kind``, now the caller's; None when there is none, after closing the
@@ -131,6 +132,12 @@ class ModelPool:
         """Keep ``pooled`` for the next world of ``kind`` (closed instead when one is kept already)."""
         closing = []
         with self._lock:
+            if not self._closes_at_exit:
+                # registered after a renderer was made, so after MuJoCo's EGL display terminator
+                # (registered at the first GL context): exit handlers run last registered first,
+                # so the idle sets are closed while the display is still there
+                atexit.register(self.clear)
+                self._closes_at_exit = True
             if kind in self._idle:
                 closing.append(pooled)
             else:
@@ -151,5 +158,3 @@ class ModelPool:
 
 POOL = ModelPool()
 """The process's pool (:class:`~apvlm.world.sim.world.SimWorld` takes from it and gives back to it)."""
-
-atexit.register(POOL.clear)  # GL contexts closed while the EGL display is still there
