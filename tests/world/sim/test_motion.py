@@ -54,18 +54,22 @@ def test_an_ik_step_gives_minks_velocity_to_the_bit(world_factory, robot):
         at = rng.integers(3, size=len(arm))  # some joints at a limit: the QP's constraints bind
         q[planner.built.qpos_ids] = np.where(at == 0, planner._joint_lo, np.where(at == 1, planner._joint_hi, arm))
         target[planner.built.qpos_ids] = rng.uniform(planner._joint_lo, planner._joint_hi)
-        planner._configuration.update(q)
-        planner._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T[:3, :3])), T[:3, 3]))
-        planner._posture.set_target(target)
-        expected = mink.solve_ik(
-            planner._configuration,
-            [planner._task, planner._posture],
-            0.2,
-            "daqp",
-            damping=1e-4,
-            limits=[planner._limit],
-        )
-        assert np.array_equal(planner._velocity(0.2), expected)
+        _set_ik(planner, q, T, posture=target)
+        assert np.array_equal(planner._velocity(0.2), _minks_velocity(planner))
+
+
+def _set_ik(planner: MotionPlanner, q: np.ndarray, T: np.ndarray, *, posture: np.ndarray) -> None:
+    """Put the planner's IK at ``q``, aiming the camera at ``T`` with ``posture`` as the posture target."""
+    planner._configuration.update(q.copy())
+    planner._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T[:3, :3])), T[:3, 3]))
+    planner._posture.set_target(posture)
+
+
+def _minks_velocity(planner: MotionPlanner) -> np.ndarray:
+    """The IK step's velocity as ``mink.solve_ik`` computes it, with the planner's settings."""
+    return mink.solve_ik(
+        planner._configuration, [planner._task, planner._posture], 0.2, "daqp", damping=1e-4, limits=[planner._limit]
+    )
 
 
 def _near_the_base(n: int, seed: int) -> list[np.ndarray]:
@@ -202,19 +206,9 @@ def test_the_geoms_fixed_by_the_camera_pose_are_the_hand_its_fingers_and_the_cam
 
 def _steps_without_cycles(planner: MotionPlanner, seed: np.ndarray, T: np.ndarray) -> np.ndarray:
     """What ``_solve_from`` computed before it looked for cycles: every step up to the limit."""
-    planner._configuration.update(seed.copy())
-    planner._task.set_target(mink.SE3.from_rotation_and_translation(mink.SO3(matrix_to_quat(T[:3, :3])), T[:3, 3]))
-    planner._posture.set_target(seed)
+    _set_ik(planner, seed, T, posture=seed)
     for _ in range(planner.max_iterations):
-        v = mink.solve_ik(
-            planner._configuration,
-            [planner._task, planner._posture],
-            0.2,
-            "daqp",
-            damping=1e-4,
-            limits=[planner._limit],
-        )
-        planner._configuration.integrate_inplace(v, 0.2)
+        planner._configuration.integrate_inplace(_minks_velocity(planner), 0.2)
         if planner._converged(T):
             break
     return planner._apply_fixed(planner._configuration.q.copy())
