@@ -106,9 +106,7 @@ def make_client(
         VlmConfigError: Another bad option (e.g. ``openai-compatible`` without ``base_url``, or a
             ``timeout_s`` / ``call_deadline_s`` that is not a positive finite number).
     """
-    provider, colon, model = spec.strip().partition(":")
-    provider = provider.strip().lower()
-    model = model.strip()
+    provider, colon, model = _split(spec)
     if provider not in PROVIDERS:
         hint = ""
         if provider in ("oracle", "random"):
@@ -210,11 +208,17 @@ def preload_backend(spec: str) -> None:
     (``openai`` takes about a second, most of it its ``types``): nothing for a spec without one.
     For a caller that has other work to do meanwhile (in another thread); an SDK that fails to
     import fails again, and is reported, in :func:`make_client`."""
-    provider = spec.strip().partition(":")[0].strip().lower()
+    provider = _split(spec)[0]
     if provider == "anthropic":
         import apvlm.vlm.anthropic_backend
     elif provider in ("openai", "openai-compatible", "ollama", "gemini"):
         import apvlm.vlm.openai_backend  # noqa: F401
+
+
+def _split(spec: str) -> tuple[str, str, str]:
+    """A spec's provider (lower case), its colon (empty when there is none) and its model."""
+    provider, colon, model = spec.strip().partition(":")
+    return provider.strip().lower(), colon, model.strip()
 
 
 def _key(env: Mapping[str, str], var: str, spec: str) -> str:
