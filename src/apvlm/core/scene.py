@@ -60,7 +60,8 @@ CONTAINER_KINDS: tuple[str, ...] = (
     *get_args(ContainerKind),
     *(k.name for k in CATALOGUE.values() if k.role == "container"),
 )
-TABLE_SURFACES: tuple[str, ...] = ("plain", "wood", "cloth")
+TableSurface = Literal["plain", "wood", "cloth"]
+TABLE_SURFACES: tuple[str, ...] = get_args(TableSurface)
 """The table tops a scene may stand on: one flat colour (the paper scenes'), wood grain, or a woven cloth."""
 
 # Size keys each kind takes, with defaults [m].
@@ -168,7 +169,7 @@ class Scene(_Strict):
     query: str = Field(min_length=1)
     answers: tuple[str, ...] = ()
     description: str = ""
-    table: Literal["plain", "wood", "cloth"] = "plain"
+    table: TableSurface = "plain"
     objects: tuple[SceneObject, ...] = Field(min_length=1)
     goal: Goal | None = None
     jitter: Jitter = Jitter()
