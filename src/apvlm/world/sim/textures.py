@@ -43,8 +43,8 @@ def wood_grain(size: int = 512, *, rgb: tuple[float, ...] = (0.92, 0.76, 0.56)) 
     v, u = np.mgrid[0:size, 0:size] / size
     bend = noise((size, size), scale=size / 3, seed=11)
     rings = 0.5 + 0.5 * np.sin(2.0 * np.pi * (14.0 * v + 2.5 * bend + u))  # whole periods: it tiles
-    streaks = noise((size, size // 16), scale=2.0, seed=12)
-    streaks = cv2.resize(streaks, (size, size), interpolation=cv2.INTER_LINEAR)
+    streaks = np.tile(noise((size, size // 16), scale=2.0, seed=12), (1, 3))  # stretched with its neighbours:
+    streaks = cv2.resize(streaks, (3 * size, size), interpolation=cv2.INTER_LINEAR)[:, size : 2 * size]  # it tiles
     grey = 0.80 + 0.12 * rings**3 - 0.08 * streaks
     plank = (np.floor(v * 4) % 2) * 0.04  # four planks of slightly different shade
     grey = grey - plank
