@@ -97,7 +97,7 @@ pos = [0.2, 0.5, 0.0]
         # below the table, floating
         (("pos = [0.0, 0.5, 0.0]", "pos = [0.0, 0.5, -0.1]"), "objects[0].pos[2]: -0.1 m puts the mug below the table"),
         (("pos = [0.0, 0.5, 0.0]", "pos = [0.0, 0.5, 0.5]"), "objects[0].pos[2]: 0.5 m leaves the mug floating"),
-        # a ball larger than its mug, or taller than it is deep; two contents in one container
+        # a ball larger than its mug, or taller than it is deep; two contents that do not fit side by side
         (
             ('inside = "mug"', 'inside = "mug"\nsize = { radius = 0.05 }'),
             "objects[1].size: the ball (0.05 m from its axis) does not fit in 'mug'",
@@ -115,7 +115,7 @@ pos = [0.2, 0.5, 0.0]
                 '[[objects]]\nname = "box"',
                 '[[objects]]\nname = "cube"\nkind = "cube"\ninside = "mug"\n[[objects]]\nname = "box"',
             ),
-            "objects[2].inside: 'mug' already holds 'ball'; a container holds one object",
+            "objects[2].inside: the 2 objects inside 'mug', packed on its floor, reach 0.0435 m from its axis",
         ),
         # a target in no container while the query asks what is inside one
         (

@@ -24,7 +24,7 @@ class _Truth:
     answerable_pixels = 1536
 
     def __init__(self, pixels, reachable, *, key="fake"):
-        self.scene = SimpleNamespace(target=SimpleNamespace(name="ball"))
+        self.scene = SimpleNamespace(target=SimpleNamespace(name="ball"), target_group=("ball",))
         self.trial_key = key
         self._pixels, self._reachable = pixels, reachable
         self.renders = {1: 0, 8: 0}

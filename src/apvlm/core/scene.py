@@ -23,14 +23,24 @@ paper's spaces can take, so it would put an error into OE that no agent could re
 
 from __future__ import annotations
 
-import re
 import tomllib
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Literal, get_args
 
-from pydantic import BaseModel, ConfigDict, Field, FiniteFloat, ValidationError, field_validator, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    FiniteFloat,
+    NonNegativeInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
+from apvlm.core import grading
 from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.errors import SceneError
 from apvlm.core.scene_rules import SIZE_RANGE_M, layout_problem
@@ -40,11 +50,14 @@ __all__ = [
     "CONTAINER_KINDS",
     "GEOMETRIC_KINDS",
     "OBJECT_KINDS",
+    "QUERY_KINDS",
     "TABLE_SURFACES",
+    "TIERS",
     "Goal",
     "Jitter",
     "SceneObject",
     "Scene",
+    "default_answers",
     "load_scene",
     "packaged_scenes",
 ]
@@ -63,6 +76,13 @@ CONTAINER_KINDS: tuple[str, ...] = (
 TableSurface = Literal["plain", "wood", "cloth"]
 TABLE_SURFACES: tuple[str, ...] = get_args(TableSurface)
 """The table tops a scene may stand on: one flat colour (the paper scenes'), wood grain, or a woven cloth."""
+QueryKind = Literal["identity", "count", "colour", "which"]
+QUERY_KINDS: tuple[str, ...] = get_args(QueryKind)
+"""What a query asks (:mod:`apvlm.core.grading` grades each): what the target is, how many of its
+kind its container holds, its colour, or which container holds it."""
+Tier = Literal["easy", "medium", "hard"]
+TIERS: tuple[str, ...] = get_args(Tier)
+"""The difficulty tiers of generated scenes."""
 
 # Size keys each kind takes, with defaults [m].
 SIZE_DEFAULTS: dict[str, dict[str, float]] = {
@@ -167,22 +187,28 @@ class Scene(_Strict):
 
     name: str = Field(min_length=1)
     query: str = Field(min_length=1)
+    query_kind: QueryKind = "identity"
     answers: tuple[str, ...] = ()
     description: str = ""
     table: TableSurface = "plain"
+    tier: Tier | None = None
+    difficulty: dict[str, NonNegativeInt] = Field(default_factory=dict)
     objects: tuple[SceneObject, ...] = Field(min_length=1)
     goal: Goal | None = None
     jitter: Jitter = Jitter()
 
     @model_validator(mode="before")
     @classmethod
-    def _catalogue_answers(cls, data):
-        """A file without ``answers`` whose target is a catalogue kind takes the catalogue's."""
+    def _default_answers(cls, data):
+        """A file without ``answers`` takes its query kind's defaults (:func:`default_answers`)."""
         if not isinstance(data, dict) or "answers" in data:
             return data
-        targets = [o for o in data.get("objects", ()) if isinstance(o, dict) and o.get("target")]
-        entry = CATALOGUE.get(targets[0].get("kind", "")) if len(targets) == 1 else None
-        return {**data, "answers": entry.answers} if entry is not None else data
+        try:
+            objects = tuple(SceneObject.model_validate(o) for o in data.get("objects", ()))
+        except (ValidationError, TypeError):  # the objects' own validation names what is wrong
+            return data
+        answers = default_answers(data.get("query_kind", "identity"), objects)
+        return {**data, "answers": answers} if answers else data
 
     @model_validator(mode="after")
     def _references(self):
@@ -213,10 +239,9 @@ class Scene(_Strict):
         targets = [o.name for o in self.objects if o.target]
         if len(targets) != 1:
             raise ValueError(f"objects: exactly one object must have target = true (found {len(targets)})")
-        if not self.answers:
-            raise ValueError(
-                "answers: missing; list the accepted answers (a target of a catalogue kind has them by default)"
-            )
+        problem = self._query_problem()
+        if problem:
+            raise ValueError(problem)
         problem = layout_problem(self)
         if problem:
             raise ValueError(problem)
@@ -230,27 +255,76 @@ class Scene(_Strict):
             )
         return self
 
+    def _query_problem(self) -> str | None:
+        """How the objects or the answers do not fit the query kind, naming the field; None when they do."""
+        target, kind = self.target, self.query_kind
+        if kind in ("count", "which") and target.inside is None:
+            return f"query_kind: a {kind} query's target must be inside a container; {target.name!r} is in none"
+        if kind == "which":
+            containers = [o.name for o in self.objects if o.kind in CONTAINER_KINDS]
+            if len(containers) < 2:
+                return f"query_kind: a which query needs at least two containers (found {containers})"
+            holder, others = self.holder_and_others()
+            if not grading.telling_answers(holder, others):
+                return (
+                    f"query_kind: {holder.name!r} holds the target but has the kind and colour of another "
+                    "container; a which query's containers must differ in kind or colour"
+                )
+        if not self.answers:
+            if kind == "colour":
+                return (
+                    "answers: missing; a colour query's target of a geometric kind, or with rgba, "
+                    "must list the colours accepted"
+                )
+            return "answers: missing; list the accepted answers (a target of a catalogue kind has them by default)"
+        for i, answer in enumerate(self.answers):
+            if kind == "count" and not grading.grade_count(answer, len(self.target_group)):
+                return (
+                    f"answers[{i}]: {answer!r} does not give {len(self.target_group)}, the number of "
+                    f"{target.kind} objects inside {target.inside!r}"
+                )
+            if kind == "colour" and grading.colour_named(answer) is None:
+                return f"answers[{i}]: {answer!r} names no colour ({sorted(set(grading.COLOUR_WORDS.values()))})"
+            if kind == "which" and not self.accepts(answer):
+                return f"answers[{i}]: {answer!r} does not tell {target.inside!r} apart from the other containers"
+        return None
+
     @property
     def target(self) -> SceneObject:
         """The object whose identity answers the query."""
         return next(o for o in self.objects if o.target)
 
-    def accepts(self, answer: str) -> bool:
-        """Whether ``answer`` matches an accepted answer.
+    @property
+    def target_group(self) -> tuple[str, ...]:
+        """The names of the objects the query is about, in file order: for a count query, the
+        objects of the target's kind inside its container (the target among them); else the target."""
+        target = self.target
+        if self.query_kind != "count":
+            return (target.name,)
+        return tuple(o.name for o in self.objects if o.kind == target.kind and o.inside == target.inside)
 
-        Both are normalised (lower case, punctuation to spaces, words split); an answer matches
-        when an accepted answer's words appear in it consecutively ("A white golf ball." matches
-        "golf ball"), unless the answer negates it ("no", "not", maybe with an article, just
-        before the match).
+    def holder_and_others(self) -> tuple[grading.Container, list[grading.Container]]:
+        """The container holding the target and the scene's other containers, as a reply names
+        them (:class:`~apvlm.core.grading.Container`); for a which query, whose target is inside one."""
+        containers = {o.name: _container(o) for o in self.objects if o.kind in CONTAINER_KINDS}
+        holder = containers.pop(str(self.target.inside))
+        return holder, list(containers.values())
+
+    def accepts(self, answer: str) -> bool:
+        """Whether ``answer`` is right, by the grader of the scene's ``query_kind`` (:mod:`apvlm.core.grading`).
+
+        identity: an accepted answer's words appear in it in a row, not negated; count: the
+        number it gives is the target group's size; colour: the first colour it names is an
+        accepted one; which: it tells the target's container apart from the others.
         """
-        words = _words(answer)
-        for accepted in self.answers:
-            target = _words(accepted)
-            n = len(target)
-            for i in range(len(words) - n + 1):
-                if words[i : i + n] == target and not _negated(words[:i]):
-                    return True
-        return False
+        if self.query_kind == "count":
+            return grading.grade_count(answer, len(self.target_group))
+        if self.query_kind == "colour":
+            return grading.grade_colour(answer, self.answers)
+        if self.query_kind == "which":
+            holder, others = self.holder_and_others()
+            return grading.grade_which(answer, holder, others)
+        return grading.names_answer(answer, self.answers)
 
     def object(self, name: str) -> SceneObject:
         """The object called ``name``; :class:`SceneError` naming the scene's objects otherwise."""
@@ -260,29 +334,52 @@ class Scene(_Strict):
         raise SceneError(f"scene {self.name!r} has no object {name!r} (objects: {[o.name for o in self.objects]})")
 
 
-_NEGATIONS = {"no", "not", "nor", "without", "never"}
+def _container(obj: SceneObject) -> grading.Container:
+    """``obj`` as a reply may name it: by name, by what its kind is called, by its colour's name."""
+    entry = CATALOGUE.get(obj.kind)
+    if entry is None:
+        return grading.Container(obj.name, (obj.kind,))
+    return grading.Container(obj.name, entry.answers, entry.colour(obj.colour).name if obj.rgba is None else None)
 
 
-def _negated(before: list[str]) -> bool:
-    """Whether the words just before a match negate it ("not a", "no")."""
-    rest = [w for w in before[-3:] if w not in {"a", "an", "the", "any"}]
-    return bool(rest) and rest[-1] in _NEGATIONS
+def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[str, ...]:
+    """The answers a scene of ``objects`` takes when its file gives none; () when there are none.
+
+    identity: a catalogue target's answers; count: the number of objects of the target's kind
+    inside its container; colour: a catalogue target's colour (not when it has ``rgba``); which:
+    the container holding the target by its kinds' names if they tell it apart, else by its
+    colour and kind (``"red plastic cup"``).
+    """
+    targets = [o for o in objects if o.target]
+    if len(targets) != 1:
+        return ()
+    target = targets[0]
+    entry = CATALOGUE.get(target.kind)
+    if query_kind == "identity":
+        return entry.answers if entry is not None else ()
+    if query_kind == "colour":
+        return (entry.colour(target.colour).name,) if entry is not None and target.rgba is None else ()
+    if target.inside is None:
+        return ()
+    if query_kind == "count":
+        return (str(sum(o.kind == target.kind and o.inside == target.inside for o in objects)),)
+    containers = [_container(o) for o in objects if o.kind in CONTAINER_KINDS]
+    holders = [c for c in containers if c.name == target.inside]
+    if query_kind != "which" or len(holders) != 1:
+        return ()
+    return tuple(grading.telling_answers(holders[0], [c for c in containers if c is not holders[0]]))
 
 
 def _names(text: str, obj: SceneObject) -> bool:
     """Whether ``text`` names ``obj``, by its name, its kind or (a catalogue kind) what a person
     calls it, as whole words."""
-    words = _words(text)
+    words = grading.words(text)
     entry = CATALOGUE.get(obj.kind)
     for name in {obj.name, obj.kind, *(entry.answers if entry else ())}:
-        target = _words(name)
+        target = grading.words(name)
         if target and any(words[i : i + len(target)] == target for i in range(len(words) - len(target) + 1)):
             return True
     return False
-
-
-def _words(text: str) -> list[str]:
-    return re.sub(r"[^a-z0-9]+", " ", text.lower()).split()
 
 
 def _format_error(source: str, error: ValidationError) -> str:

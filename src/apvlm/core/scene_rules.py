@@ -18,6 +18,11 @@ envelope projected on the table, widened by the scene's jitter (every shift of a
 and turn of at most ``yaw_deg`` about its axis). Footprints of two top-level objects must not
 meet, and each must lie on :data:`TABLE_X` x :data:`TABLE_Y`.
 
+Contents: a container holds at most :data:`MAX_CONTENTS` objects, which placement stands side by
+side on its floor as :func:`packing` arranges them; the pack's reach about its centre must leave
+:data:`CLEARANCE_M` inside the cavity's radius at the floor, and no content may be taller than
+the cavity is deep.
+
 Goal: the ``[goal]`` view's camera position lies over the table top, at most
 ``REACH_M[1]`` from the robot's base in the table plane (jitter included: it moves with the
 target's group) and :data:`GOAL_HEIGHT_M` above the table, where the arms reach it.
@@ -41,6 +46,7 @@ __all__ = [
     "Envelope",
     "GOAL_HEIGHT_M",
     "LIFT_M",
+    "MAX_CONTENTS",
     "MAX_OBJECTS",
     "REACH_M",
     "SIZE_RANGE_M",
@@ -48,6 +54,7 @@ __all__ = [
     "TABLE_Y",
     "envelope",
     "layout_problem",
+    "packing",
 ]
 
 TABLE_X = (-0.75, 0.75)
@@ -69,8 +76,11 @@ LIFT_M = 0.005
 """The largest ``pos[2]`` [m], a top-level object's lift above resting on the table; more floats."""
 MAX_OBJECTS = 32
 """The most objects a scene holds (MuJoCo renders at most 1000 materials; a table top holds far fewer)."""
+MAX_CONTENTS = 4
+"""The most objects one container holds (placement packs them side by side on its floor, :func:`packing`)."""
 CLEARANCE_M = 0.0015
-"""The gap [m] placement leaves between a content object and its container's floor and wall."""
+"""The gap [m] placement leaves between a content object and its container's floor and wall, and
+at least between two contents of one container."""
 
 CRATE_LID_DEG = 35.0
 """How far a ``crate``'s lid stands open [deg], turned up about its hinge on the box's -y top edge."""
@@ -256,6 +266,26 @@ def _points_to_edges(points: np.ndarray, poly: np.ndarray) -> float:
     return float(np.sqrt(((rel - t[..., None] * d) ** 2).sum(axis=-1)).min())
 
 
+def packing(radii: Sequence[float]) -> tuple[np.ndarray, float]:
+    """How contents of footprint radii ``radii`` [m] stand together on a cavity's floor.
+
+    One content stands on the pack's centre; n > 1 stand evenly round a ring about it, the
+    first on its +x side, each two at least :data:`CLEARANCE_M` apart (the ring's radius is set
+    by the largest of them, so they never meet whatever their turn about their axes).
+
+    Returns:
+        (n, 2) the contents' axes relative to the pack's centre, in the container's xy plane [m],
+        and the pack's reach: the radius about its centre that holds every footprint [m].
+    """
+    n = len(radii)
+    if n == 1:
+        return np.zeros((1, 2)), float(radii[0])
+    largest = max(radii)
+    ring = (largest + 0.5 * CLEARANCE_M) / math.sin(math.pi / n)
+    angles = 2.0 * np.pi * np.arange(n) / n
+    return ring * np.column_stack([np.cos(angles), np.sin(angles)]), ring + largest
+
+
 def layout_problem(scene: _Scene) -> str | None:
     """The first way ``scene`` breaks the rules (the module docs), naming the field; None when it keeps them."""
     if len(scene.objects) > MAX_OBJECTS:
@@ -302,21 +332,30 @@ def layout_problem(scene: _Scene) -> str | None:
                     + " (their footprints on the table meet)"
                 )
         footprints.append((i, polygon, pad))
-    holders: dict[str, str] = {}
+    held: dict[str, list[float]] = {}  # container name -> its contents' footprint radii so far
     for i, (obj, env) in enumerate(zip(scene.objects, envs, strict=True)):
         if obj.inside is None:
             continue
-        if obj.inside in holders:
-            return f"objects[{i}].inside: {obj.inside!r} already holds {holders[obj.inside]!r}; a container holds one object"
-        holders[obj.inside] = obj.name
         host = envs[index[obj.inside]]
         if host.cavity_radius is None or host.cavity_floor is None:
             continue  # not a container: the reference check names it
-        room = host.cavity_radius - CLEARANCE_M
-        if env.radius > room:
+        radii = held.setdefault(obj.inside, [])
+        radii.append(env.radius)
+        if len(radii) > MAX_CONTENTS:
             return (
-                f"objects[{i}].size: the {obj.kind} ({env.radius:.3g} m from its axis) does not fit in "
-                f"{obj.inside!r} (room for {room:.3g} m at its floor)"
+                f"objects[{i}].inside: {obj.inside!r} already holds {MAX_CONTENTS} objects, the most a container holds"
+            )
+        room = host.cavity_radius - CLEARANCE_M
+        _, reach = packing(radii)
+        if reach > room:
+            if len(radii) == 1:
+                return (
+                    f"objects[{i}].size: the {obj.kind} ({env.radius:.3g} m from its axis) does not fit in "
+                    f"{obj.inside!r} (room for {room:.3g} m at its floor)"
+                )
+            return (
+                f"objects[{i}].inside: the {len(radii)} objects inside {obj.inside!r}, packed on its floor, "
+                f"reach {reach:.3g} m from its axis (room for {room:.3g} m at its floor)"
             )
         depth = host.height - host.cavity_floor
         if env.height > depth:

@@ -14,18 +14,19 @@ by the oracle's own visibility measure, over poses the action spaces can take:
   space's camera is always 0.3 m up. One reference serves every method of a trial.
 - **Measure**: the target's pixels in a segmentation render from the pose
   (:meth:`~apvlm.world.ground_truth.GroundTruth.target_pixels`, what the oracle analyzer and
-  policy count), with the arm at its home configuration so that the count does not depend on
-  where an episode left the arm. Unlike the oracle policy, the count is not saturated at the
-  identifiability threshold: the reference is the view that shows the target best, not the
-  first one that suffices.
+  policy count; for a count query's group, n times its least visible member's), with the arm
+  at its home configuration so that the count does not depend on where an episode left the
+  arm. Unlike the oracle policy, the count is not saturated at the identifiability threshold:
+  the reference is the view that shows the target best, not the first one that suffices.
 - **Order**: most target pixels at full resolution first; equal counts go to the pose nearest
   the home view, then to fewer rotations, then to the lattice's order.
 - **Reachable**: the first pose in that order the arm can move to from the home view
   (:meth:`~apvlm.world.ground_truth.GroundTruth.check_camera_from_home`: bounds, IK, collisions).
-- **Cost, bounded**: poses whose view does not contain the target's centre are skipped without
-  a render. The rest are taken in the order of an upper bound on their count (the target's
-  bounding sphere projected into the image) and rendered at 1/8 resolution only while the bound
-  can still beat the best coarse counts found; the top few (:data:`REFINE`) by coarse count are
+- **Cost, bounded**: poses whose view does not contain the target's centre (each group
+  member's) are skipped without a render. The rest are taken in the order of an upper bound on
+  their count (the target's bounding sphere projected into the image; for a group, n times the
+  least of its members') and rendered at 1/8 resolution only while the bound can still beat the
+  best coarse counts found; the top few (:data:`REFINE`) by coarse count are
   rendered again at full resolution, and reachability is checked only until one passes (at most
   :data:`MAX_CHECKS` checks). The result depends on the trial only, so a process keeps the last
   few (:data:`CACHE_SIZE`) by trial (:attr:`~apvlm.world.ground_truth.GroundTruth.trial_key`):
@@ -278,9 +279,13 @@ def _derive(world: World, truth: GroundTruth) -> ReferenceView | None:
     start = time.perf_counter()
     anchor = np.asarray(world.markers.reference.T_base_marker, dtype=float)
     actions, poses = _candidates(anchor.tobytes())
-    target = truth.object_pose(truth.scene.target.name)
-    radius = float(np.hypot(target.footprint_radius, target.half_height))
-    in_view, bound = _in_view_and_bound(poses, target.centre_base, radius, world)
+    group = [truth.object_pose(name) for name in truth.scene.target_group]
+    views = [
+        _in_view_and_bound(poses, m.centre_base, float(np.hypot(m.footprint_radius, m.half_height)), world)
+        for m in group
+    ]
+    in_view = np.logical_and.reduce([v for v, _ in views])
+    bound = len(group) * np.minimum.reduce([b for _, b in views])  # a group's count: n times its least member's
     seen = np.flatnonzero(in_view)
     order = seen[np.argsort(-bound[seen], kind="stable")]
     home = np.asarray(world.T_base_home)[:3, 3]

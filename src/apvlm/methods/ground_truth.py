@@ -5,7 +5,9 @@ Neither is a VLM and neither is ever named like one: they read the simulator's g
 :class:`~apvlm.world.World` without moving.
 
 - The **oracle analyzer** answers exactly when the target is identifiable from the current view
-  (its visible pixels pass the world's threshold), and then answers correctly.
+  (its visible pixels pass the world's threshold; for a count query, its group's,
+  :meth:`~apvlm.world.ground_truth.GroundTruth.target_pixels`), and then answers the scene's
+  first accepted answer, which the scene's grader accepts.
 - The **oracle policy** scores every candidate action of the space (:func:`candidate_actions`)
   by the target's visible pixels in a cheap low-resolution segmentation render from the
   candidate's camera pose, saturated at the identifiability threshold (any view that suffices is
@@ -85,12 +87,12 @@ class OraclePolicy:
         self.truth = truth
         self.space = space
         self.candidates = candidate_actions(space, grid)
-        self._target_centre = truth.object_pose(truth.scene.target.name).centre_base
+        self._group_centres = np.array([truth.object_pose(n).centre_base for n in truth.scene.target_group])
 
     def _lookahead(self, T_base_cam: np.ndarray) -> int:
-        """Estimated full-resolution target pixels from ``T_base_cam``, from a low-resolution render."""
-        _, _, in_image = project_points(self._target_centre[None], T_base_cam, self.world.intrinsics)
-        if not in_image[0]:  # skip the render: the target is out of view
+        """Estimated full-resolution target (group) pixels from ``T_base_cam``, from a low-resolution render."""
+        _, _, in_image = project_points(self._group_centres, T_base_cam, self.world.intrinsics)
+        if not in_image.all():  # skip the render: the target, or a member of its group, is out of view
             return 0
         return self.truth.target_pixels(T_base_cam, downscale=_LOOKAHEAD_SCALE)
 

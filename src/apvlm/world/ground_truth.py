@@ -8,7 +8,10 @@ and reachability checks find, and against the scene's ``[goal]`` view, the other
 (:mod:`apvlm.world.sim.world`) is both a :class:`~apvlm.world.World` and a :class:`GroundTruth`.
 
 Identifiability (as the paper's oracle needs it): the target counts as identifiable from a view
-when it covers at least :attr:`GroundTruth.answerable_pixels` of the image.
+when it covers at least :attr:`GroundTruth.answerable_pixels` of the image. A count query is
+about a *group*, the n objects it counts (:attr:`~apvlm.core.scene.Scene.target_group`): its
+pixels are n times those of its least visible member, so it is identifiable when each member
+covers at least 1 / n of the threshold (for n = 1, the target's own pixels).
 """
 
 from __future__ import annotations
@@ -57,8 +60,8 @@ class GroundTruth(Protocol):
         T_base_goal: (4, 4) the trial's goal view (OpenCV axes, base frame): the scene's
             ``[goal]``, PE / OE / OSR's reference under ``--reference goal`` and the fallback
             when no reference view can be derived (:mod:`apvlm.episode.reference`).
-        answerable_pixels: Pixels the target must cover (at the wrist camera's resolution) to
-            count as identifiable.
+        answerable_pixels: Pixels the target (group) must cover (at the wrist camera's
+            resolution) to count as identifiable.
     """
 
     scene: Scene
@@ -88,7 +91,8 @@ class GroundTruth(Protocol):
         ...
 
     def target_pixels(self, T_base_cam: np.ndarray | None = None, *, downscale: int = 1) -> int:
-        """Pixels showing the target, from the wrist camera or from ``T_base_cam`` (4, 4).
+        """Pixels showing the target, from the wrist camera or from ``T_base_cam`` (4, 4): for a
+        group of n, n times those of its least visible member (see the module docs).
 
         With ``downscale`` k > 1 the count comes from a render k times smaller in each
         direction, scaled back to the full resolution and rounded: a cheap look-ahead estimate.
@@ -114,7 +118,7 @@ class GroundTruth(Protocol):
         ...
 
     def target_identifiable(self, T_base_cam: np.ndarray | None = None) -> bool:
-        """Whether the target covers at least :attr:`answerable_pixels` from this view."""
+        """Whether the target (group) covers at least :attr:`answerable_pixels` from this view."""
         ...
 
     def render_view(self, T_base_cam: np.ndarray, *, depth: bool = False) -> Observation:

@@ -4,9 +4,11 @@ Every top-level object is posed by its ``euler_deg`` and then lifted so that its
 touches the table (z = 0) plus the file's ``pos[2]``: a tilted container rests on its rim edge
 without intersecting the table. A content object (``inside = "..."``) rests on its container's
 inside floor, slid towards the downhill side of the wall when the container is tilted, and takes
-the container's orientation. Jitter (see :mod:`apvlm.core.scene`) moves a container together with its
-contents, and the goal view's position with the target's group; the goal view's orientation is
-not yawed with it (see :func:`place_scene`).
+the container's orientation; several contents of one container stand side by side, packed as
+:func:`~apvlm.core.scene_rules.packing` arranges them, and slide downhill together. Jitter (see
+:mod:`apvlm.core.scene`) moves a container together with its contents, and the goal view's
+position with the target's group; the goal view's orientation is not yawed with it (see
+:func:`place_scene`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import numpy as np
 from apvlm.core.errors import SceneError
 from apvlm.core.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
 from apvlm.core.scene import Scene, SceneObject
-from apvlm.core.scene_rules import CLEARANCE_M
+from apvlm.core.scene_rules import CLEARANCE_M, packing
 from apvlm.world.sim.objects import ObjectShape, support_min_z
 from apvlm.world.sim.shapes import make_shape
 
@@ -52,8 +54,15 @@ def _rest_on_table(shape: ObjectShape, R: np.ndarray, xy: np.ndarray, z_offset: 
     return np.array([xy[0], xy[1], z_offset - lowest])
 
 
-def _inside_pose(content: ObjectShape, host: PlacedObject) -> np.ndarray:
-    """Pose of a content object resting on the floor of its (possibly tilted) host."""
+def _inside_pose(host: PlacedObject, offset: np.ndarray, reach: float) -> np.ndarray:
+    """Pose of a content object resting on the floor of its (possibly tilted) host.
+
+    Args:
+        host: The container, posed.
+        offset: (2,) the content's axis from its pack's centre, in the host's xy plane [m]
+            (:func:`~apvlm.core.scene_rules.packing`).
+        reach: The pack's reach about its centre [m]: how far the pack slides downhill.
+    """
     floor, inner_radius = host.shape.cavity_floor, host.shape.inner_radius
     if floor is None or inner_radius is None:
         raise SceneError(f"{host.spec.name!r} is a {host.spec.kind}, which has no cavity to hold an object")
@@ -62,9 +71,9 @@ def _inside_pose(content: ObjectShape, host: PlacedObject) -> np.ndarray:
     lateral = down_local[:2]
     slide = np.zeros(2)
     if np.linalg.norm(lateral) > 1e-6:
-        room = max(0.0, inner_radius - content.footprint_radius - CLEARANCE_M)
+        room = max(0.0, inner_radius - reach - CLEARANCE_M)
         slide = room * lateral / np.linalg.norm(lateral)
-    p_local = np.array([slide[0], slide[1], floor + CLEARANCE_M])
+    p_local = np.array([slide[0] + offset[0], slide[1] + offset[1], floor + CLEARANCE_M])
     return host.T_base_obj @ make_transform(np.eye(3), p_local)
 
 
@@ -108,10 +117,13 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
             J = about @ shift @ np.linalg.inv(about)
         group_motion[obj.name] = J
         placed[obj.name] = PlacedObject(obj, shapes[obj.name], J @ T)
-    for obj in scene.objects:
-        if obj.inside is not None:
-            host = placed[obj.inside]
-            placed[obj.name] = PlacedObject(obj, shapes[obj.name], _inside_pose(shapes[obj.name], host))
+    for host_name in placed.copy():
+        contents = [o for o in scene.objects if o.inside == host_name]
+        if not contents:
+            continue
+        offsets, reach = packing([shapes[o.name].footprint_radius for o in contents])
+        for obj, offset in zip(contents, offsets, strict=True):
+            placed[obj.name] = PlacedObject(obj, shapes[obj.name], _inside_pose(placed[host_name], offset, reach))
     target = scene.target
     group = target.inside or target.name
     if scene.goal is not None:

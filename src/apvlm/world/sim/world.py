@@ -8,7 +8,9 @@ It is both a :class:`~apvlm.world.World` (what the agent drives) and a
 :class:`~apvlm.world.ground_truth.GroundTruth` (what the oracle, the metrics and the baselines
 read): the pixel count of each object in segmentation renders, the placed objects and the
 scene's goal view. A target counts as *identifiable* from a view when at least
-``answerable_fraction`` of the image's pixels (0.5 %, 1536 px at 640 x 480) show it.
+``answerable_fraction`` of the image's pixels (0.5 %, 1536 px at 640 x 480) show it; the n
+objects a count query counts, when each of them covers at least 1 / n of that
+(:meth:`SimWorld.target_pixels`).
 """
 
 from __future__ import annotations
@@ -259,19 +261,26 @@ class SimWorld:
 
     @property
     def answerable_pixels(self) -> int:
-        """Pixels the target must cover to count as identifiable."""
+        """Pixels the target (group, :meth:`target_pixels`) must cover to count as identifiable."""
         return int(np.ceil(self.answerable_fraction * self.intrinsics.width * self.intrinsics.height))
 
     def target_pixels(self, T_base_cam: np.ndarray | None = None, *, downscale: int = 1) -> int:
-        """Pixels showing the scene's target object, from the wrist camera or from ``T_base_cam``.
+        """Pixels showing the scene's target group, from the wrist camera or from ``T_base_cam``.
+
+        The group (:attr:`~apvlm.core.scene.Scene.target_group`: the target, or for a count query
+        the n objects counted) shows over n times the pixels of its least visible member: the
+        group is identifiable when each member covers at least 1 / n of the threshold. For the
+        target alone, its own pixels.
 
         With ``downscale`` k > 1: counted in a render of (W // k) x (H // k) px (at least 16 x 16)
         from ``T_base_cam`` and scaled back to the full resolution, rounded.
         """
         if downscale < 1:
             raise ConfigError(f"downscale must be at least 1, got {downscale}")
+        group = self.scene.target_group
         if downscale == 1:
-            return self.visible_pixels(T_base_cam)[self.scene.target.name]
+            visible = self.visible_pixels(T_base_cam)
+            return len(group) * min(visible[name] for name in group)
         renderer = self._lookahead.get(downscale)
         if renderer is None:
             width = max(16, self.intrinsics.width // downscale)
@@ -280,8 +289,8 @@ class SimWorld:
             self._lookahead[downscale] = renderer
         scale = (self.intrinsics.width * self.intrinsics.height) / (renderer.width * renderer.height)
         bodies = renderer.body_ids(self.data, T_base_cam)
-        target = self.built.object_bodies[self.scene.target.name]
-        return int(round(np.count_nonzero(bodies == target) * scale))
+        least = min(np.count_nonzero(bodies == self.built.object_bodies[name]) for name in group)
+        return int(round(len(group) * least * scale))
 
     @contextmanager
     def _arm_at_home(self) -> Iterator[None]:
@@ -316,7 +325,7 @@ class SimWorld:
         return PlanCheck(plan.ok, plan.reason)
 
     def target_identifiable(self, T_base_cam: np.ndarray | None = None) -> bool:
-        """Ground truth: the target covers at least :attr:`answerable_pixels` from this view."""
+        """Ground truth: the target (group) covers at least :attr:`answerable_pixels` from this view."""
         return self.target_pixels(T_base_cam) >= self.answerable_pixels
 
     def objects(self) -> tuple[ObjectPose, ...]:

@@ -1,0 +1,336 @@
+"""The graders of each query kind, the query kinds' scene rules, and several contents per container."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+
+import pytest
+
+from apvlm.core.errors import SceneError
+from apvlm.core.grading import (
+    Container,
+    colour_named,
+    count_given,
+    grade_colour,
+    grade_count,
+    grade_which,
+    names_answer,
+    telling_answers,
+)
+from apvlm.core.scene import load_scene, packaged_scenes, scene_from_dict
+from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, packing
+
+
+@pytest.mark.parametrize(
+    "reply, right",
+    [
+        ("A white Golf-Ball.", True),
+        ("golf ball", True),
+        ("I think it is a golf ball, not a ping pong ball", True),
+        ("no golf ball", False),
+        ("It is not a golf ball", False),
+        ("not the golf ball", False),
+        ("without any golf ball", False),
+        ("a ball", False),
+        ("golfing", False),
+        ("", False),
+    ],
+)
+def test_identity_takes_an_answers_words_in_a_row_not_negated(reply, right):
+    assert names_answer(reply, ("golf ball", "golfball")) is right
+
+
+@pytest.mark.parametrize(
+    "reply, number",
+    [
+        ("3", 3),
+        ("three", 3),
+        ("There are three marbles in the tin.", 3),
+        ("I count 3 marbles", 3),
+        ("Four.", 4),
+        ("none", 0),
+        ("There are no marbles", 0),
+        ("zero", 0),
+        ("nothing is in it", 0),
+        ("not 2 but 3", 3),
+        ("No, three.", 3),
+        ("not one", None),
+        ("No.", None),
+        ("a few marbles", None),
+        ("", None),
+    ],
+)
+def test_count_reads_the_first_number_the_reply_gives(reply, number):
+    assert count_given(reply) == number
+
+
+def test_count_accepts_only_the_right_number():
+    assert grade_count("three marbles", 3) and grade_count("3", 3)
+    assert not grade_count("two marbles", 3) and not grade_count("2 or 3", 3) and not grade_count("some", 3)
+    assert grade_count("there are none", 0) and grade_count("no marbles", 0)
+    assert not grade_count("no marbles", 1) and not grade_count("", 0)
+
+
+@pytest.mark.parametrize(
+    "reply, colour",
+    [
+        ("red", "red"),
+        ("It is a crimson die", "red"),
+        ("scarlet", "red"),
+        ("gray", "grey"),
+        ("a grey coin", "grey"),
+        ("golden", "gold"),
+        ("Aluminum", "aluminium"),
+        ("not blue but red", "red"),
+        ("It is not a blue die, it is red", "red"),
+        ("no colour I know", None),
+        ("", None),
+    ],
+)
+def test_colour_reads_the_first_colour_named_not_negated(reply, colour):
+    assert colour_named(reply) == colour
+
+
+def test_colour_accepts_the_right_colour_with_synonyms():
+    assert grade_colour("It looks gray", ("grey",)) and grade_colour("grey", ("gray",))
+    assert grade_colour("a golden coin", ("gold",)) and grade_colour("Crimson.", ("red",))
+    assert grade_colour("not blue but red", ("red",))
+    assert not grade_colour("red, or maybe blue", ("blue",))  # the first colour named counts
+    assert not grade_colour("not red", ("red",)) and not grade_colour("a coin", ("gold",))
+
+
+RED_CUP = Container("cup_a", ("plastic cup", "cup", "party cup"), "red")
+BLUE_CUP = Container("cup_b", ("plastic cup", "cup", "party cup"), "blue")
+RED_MUG = Container("mug", ("mug", "coffee mug"), "red")
+TIN = Container("tin", ("tin", "tin can", "can"), "aluminium")
+
+
+@pytest.mark.parametrize(
+    "reply, right",
+    [
+        ("the red cup", True),
+        ("The red plastic cup.", True),
+        ("red", True),
+        ("the red one, not the blue one", True),
+        ("it is in the red cup, not the blue cup", True),
+        ("cup_a", True),
+        ("the blue cup", False),
+        ("the cup", False),  # tells nothing apart
+        ("the red cup or the blue cup", False),  # names the other too
+        ("not the red cup", False),
+        ("", False),
+    ],
+)
+def test_which_names_the_holder_by_what_tells_it_apart_and_no_other(reply, right):
+    assert grade_which(reply, RED_CUP, [BLUE_CUP]) is right
+
+
+def test_which_tells_containers_apart_by_kind_or_by_colour_and_kind():
+    assert grade_which("the mug", RED_MUG, [RED_CUP])  # the other is another kind
+    assert not grade_which("the red one", RED_MUG, [RED_CUP])  # both are red
+    assert grade_which("the mug, not the cup", RED_MUG, [RED_CUP])
+    assert grade_which("I can see it in the red cup", RED_CUP, [BLUE_CUP, TIN])  # "can" alone names no tin
+    assert not grade_which("the red cup next to the tin can", RED_CUP, [BLUE_CUP, TIN])
+    assert telling_answers(RED_MUG, [RED_CUP]) == ["mug", "coffee mug"]
+    assert telling_answers(RED_CUP, [BLUE_CUP]) == ["red plastic cup", "red cup", "red party cup"]
+    assert telling_answers(RED_CUP, [Container("c", RED_CUP.kinds, "red")]) == []
+
+
+MUG_OF = """
+name = "t"
+query = "{query}"
+query_kind = "{kind}"
+[[objects]]
+name = "mug"
+kind = "coffee_mug"
+colour = "red"
+pos = [0.1, 0.5, 0.0]
+[[objects]]
+name = "cup"
+kind = "plastic_cup"
+colour = "blue"
+pos = [-0.15, 0.5, 0.0]
+"""
+
+
+def _scene(kind: str, query: str, contents: str, **top) -> str:
+    head = "".join(f"{k} = {v}\n" for k, v in top.items())
+    return head + MUG_OF.format(kind=kind, query=query) + contents
+
+
+def _content(name: str, kind: str, inside: str = "mug", *, target: bool = False, extra: str = "") -> str:
+    return f'[[objects]]\nname = "{name}"\nkind = "{kind}"\ninside = "{inside}"\n{extra}' + (
+        "target = true\n" if target else ""
+    )
+
+
+THREE_MARBLES = (
+    _content("m1", "marble", target=True)
+    + _content("m2", "marble", extra='colour = "red"\n')
+    + _content("m3", "marble")
+    + _content("d", "die")  # not a marble: not counted
+    + _content("m4", "marble", "cup")  # in the other container: not counted
+)
+
+SCENES = {
+    "identity": (_scene("identity", "What is inside the mug?", _content("b", "golf_ball", target=True)), "golf ball"),
+    "count": (_scene("count", "How many marbles are in the mug?", THREE_MARBLES), "3"),
+    "colour": (
+        _scene(
+            "colour",
+            "What colour is the object in the mug?",
+            _content("c", "coin", target=True, extra='colour = "copper"\n'),
+        ),
+        "copper",
+    ),
+    "which": (
+        _scene("which", "Which container holds the key?", _content("k", "key", "cup", target=True)),
+        "plastic cup",
+    ),
+}
+
+
+@pytest.mark.parametrize("kind", list(SCENES))
+def test_each_kind_takes_its_default_answers_and_the_oracles_answer_is_accepted(kind):
+    text, first = SCENES[kind]
+    scene = scene_from_dict(tomllib.loads(text))
+    assert scene.query_kind == kind and scene.answers[0] == first
+    assert scene.accepts(scene.answers[0]), "the oracle analyzer answers answers[0]: its grader must accept it"
+
+
+def test_the_packaged_scenes_are_identity_queries_whose_first_answer_is_accepted():
+    for name in packaged_scenes():
+        scene = load_scene(name)
+        assert scene.query_kind == "identity" and scene.accepts(scene.answers[0])
+        assert scene.target_group == (scene.target.name,) and scene.tier is None and scene.difficulty == {}
+
+
+def test_a_count_query_counts_the_targets_kind_in_its_container():
+    scene = scene_from_dict(tomllib.loads(SCENES["count"][0]))
+    assert scene.target_group == ("m1", "m2", "m3")
+    assert scene.accepts("There are three marbles.") and not scene.accepts("four") and not scene.accepts("5")
+    # every query kind but count is about the target alone
+    for kind, query in (("identity", "What is in the mug?"), ("colour", "What colour?"), ("which", "Which one?")):
+        text = SCENES["count"][0].replace('"count"', f'"{kind}"').replace("How many marbles are in the mug?", query)
+        assert scene_from_dict(tomllib.loads(text)).target_group == ("m1",)
+
+
+def test_the_colour_and_which_graders_read_the_scene():
+    colour = scene_from_dict(tomllib.loads(SCENES["colour"][0]))
+    assert colour.accepts("It is a copper coin") and not colour.accepts("gold") and not colour.accepts("coin")
+    which = scene_from_dict(tomllib.loads(SCENES["which"][0]))
+    assert which.answers == ("plastic cup", "cup", "party cup")
+    assert which.accepts("the blue cup") and which.accepts("the cup, not the mug") and not which.accepts("the mug")
+    assert not which.accepts("the red one")  # the mug is red
+
+
+def test_tier_and_difficulty_are_read():
+    text, _ = SCENES["identity"]
+    scene = scene_from_dict(tomllib.loads('tier = "hard"\ndifficulty = { panda = 2, ur5e = 0 }\n' + text))
+    assert scene.tier == "hard" and scene.difficulty == {"panda": 2, "ur5e": 0}
+
+
+ON_TABLE = '[[objects]]\nname = "{name}"\nkind = "{kind}"\npos = [0.3, 0.3, 0.0]\ntarget = true\n'
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        # count
+        (
+            'answers = ["4"]\n' + SCENES["count"][0],
+            "answers[0]: '4' does not give 3, the number of marble objects inside 'mug'",
+        ),
+        ('answers = ["3", "some"]\n' + SCENES["count"][0], "answers[1]: 'some' does not give 3"),
+        (
+            _scene(
+                "count",
+                "How many marbles are there?",
+                ON_TABLE.format(name="m", kind="marble"),
+            ),
+            "query_kind: a count query's target must be inside a container; 'm' is in none",
+        ),
+        # colour
+        (
+            _scene("colour", "What colour is it?", _content("b", "ball", target=True)),
+            "answers: missing; a colour query's target of a geometric kind, or with rgba, must list the colours",
+        ),
+        (
+            'answers = ["shiny"]\n' + _scene("colour", "What colour is it?", _content("b", "ball", target=True)),
+            "answers[0]: 'shiny' names no colour",
+        ),
+        # which
+        (
+            'answers = ["red mug"]\n' + SCENES["which"][0],
+            "answers[0]: 'red mug' does not tell 'cup' apart from the other containers",
+        ),
+        (
+            SCENES["which"][0].replace('kind = "plastic_cup"\ncolour = "blue"', 'kind = "coffee_mug"\ncolour = "red"'),
+            "query_kind: 'cup' holds the target but has the kind and colour of another container",
+        ),
+        (
+            _scene(
+                "which",
+                "Which one holds the key?",
+                ON_TABLE.format(name="k", kind="key"),
+            ),
+            "query_kind: a which query's target must be inside a container; 'k' is in none",
+        ),
+        # several contents: at most MAX_CONTENTS, and they must fit side by side
+        (
+            _scene(
+                "count",
+                "How many marbles are in the mug?",
+                "".join(_content(f"m{i}", "marble", target=i == 0) for i in range(5)),
+            ),
+            f"objects[6].inside: 'mug' already holds {MAX_CONTENTS} objects, the most a container holds",
+        ),
+        (
+            _scene(
+                "identity", "What is in the mug?", _content("a", "golf_ball", target=True) + _content("b", "golf_ball")
+            ),
+            "objects[3].inside: the 2 objects inside 'mug', packed on its floor, reach 0.0434 m from its axis (room for 0.0345 m",
+        ),
+        # the new fields
+        ('tier = "extreme"\n' + SCENES["identity"][0], "tier: Input should be 'easy', 'medium' or 'hard'"),
+        (
+            "difficulty = { panda = -1 }\n" + SCENES["identity"][0],
+            "difficulty.panda: Input should be greater than or equal to 0",
+        ),
+        (
+            'query_kind = "why"\n' + SCENES["identity"][0].replace('query_kind = "identity"\n', ""),
+            "query_kind: Input should be",
+        ),
+    ],
+)
+def test_scenes_that_do_not_fit_their_query_kind_are_refused_in_one_line(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(SceneError) as info:
+        load_scene(path)
+    assert str(info.value).startswith(f"scene {path}: {message}"), str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_four_contents_fit_in_a_mug_and_a_tilted_one():
+    contents = "".join(_content(f"m{i}", "marble", target=i == 0) for i in range(3)) + _content("d", "die")
+    for tilt in ("", "euler_deg = [40.0, 0.0, 0.0]\n"):
+        text = _scene("count", "How many marbles are in the mug?", contents).replace(
+            'colour = "red"\n', 'colour = "red"\n' + tilt, 1
+        )
+        scene = scene_from_dict(tomllib.loads(text))
+        assert len(scene.target_group) == 3 and scene.answers == ("3",)
+
+
+@pytest.mark.parametrize("radii", [[0.01], [0.01, 0.02], [0.008, 0.008, 0.011], [0.012, 0.005, 0.009, 0.012]])
+def test_packed_footprints_keep_the_clearance_between_them_and_lie_within_the_reach(radii):
+    offsets, reach = packing(radii)
+    assert offsets.shape == (len(radii), 2)
+    for (i, a), (j, b) in itertools.combinations(enumerate(offsets), 2):
+        assert math.dist(a, b) >= radii[i] + radii[j] + CLEARANCE_M - 1e-12
+    for offset, r in zip(offsets, radii, strict=True):
+        assert math.hypot(*offset) + r <= reach + 1e-12
+    if len(radii) == 1:
+        assert reach == radii[0] and not offsets.any()  # one content stands on the centre, as it always did
