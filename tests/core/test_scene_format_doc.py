@@ -48,3 +48,12 @@ def test_the_catalogue_example_validates_and_takes_the_golf_balls_answers():
     assert example is not None, "docs/scene-format.md lost its catalogue example"
     scene = scene_from_dict(tomllib.loads(example.group(1)), source="docs/scene-format.md")
     assert scene.table == "wood" and scene.accepts("a golf ball") and not scene.accepts("a ping pong ball")
+
+
+def test_the_count_example_validates_and_counts_the_marbles_only():
+    text = DOC.read_text()
+    example = re.search(r"A count query: three marbles.*?```toml\n(.*?)```", text, re.S)
+    assert example is not None, "docs/scene-format.md lost its count example"
+    scene = scene_from_dict(tomllib.loads(example.group(1)), source="docs/scene-format.md")
+    assert scene.query_kind == "count" and scene.answers == ("3",) and scene.target_group == ("m1", "m2", "m3")
+    assert scene.accepts("There are three marbles.") and not scene.accepts("four")

@@ -1,8 +1,9 @@
 """Scene files: the table-top scenes an episode runs on (TOML, validated).
 
-A scene names the query, the accepted answers, the objects on the table and a goal view: the
-other reference of the PE / OE / OSR metrics (``--reference goal``; by default they are measured
-against the trial's derived reference view, :mod:`apvlm.episode.reference`).
+A scene names the query and its kind (what it asks, and so how :meth:`Scene.accepts` grades a
+reply, :mod:`apvlm.core.grading`), the accepted answers, the objects on the table and a goal
+view: the other reference of the PE / OE / OSR metrics (``--reference goal``; by default they
+are measured against the trial's derived reference view, :mod:`apvlm.episode.reference`).
 ``docs/scene-format.md`` documents every field (a test holds it to this module); this module
 reads and checks it. Bad files fail with
 :class:`~apvlm.core.errors.SceneError` naming the field and the reason.
@@ -291,7 +292,7 @@ class Scene(_Strict):
 
     @property
     def target(self) -> SceneObject:
-        """The object whose identity answers the query."""
+        """The object the query is about (for a count query, one of :attr:`target_group`)."""
         return next(o for o in self.objects if o.target)
 
     @property

@@ -1,10 +1,16 @@
+import itertools
+import tomllib
+
+import mujoco
 import numpy as np
 import pytest
 
 from apvlm.core.geometry import look_down_rotation, make_transform
-from apvlm.core.scene import load_scene
+from apvlm.core.scene import load_scene, scene_from_dict
 from apvlm.episode.metrics import orientation_error_deg, position_error
+from apvlm.world.sim.builder import DETAIL_GROUP
 from apvlm.world.sim.placement import place_scene
+from apvlm.world.sim.world import SimWorld
 
 
 @pytest.mark.parametrize("name", ["tin_upright", "golfball_mug", "strawberry_cup"])
@@ -36,3 +42,43 @@ def test_the_goal_position_still_follows_the_jittered_target():
         assert np.allclose(placement.T_base_goal[:3, :3], nominal.T_base_goal[:3, :3], atol=1e-12)
         moved += not np.allclose(placement.T_base_goal[:3, 3], nominal.T_base_goal[:3, 3])
     assert moved == 6
+
+
+def _packed_scene(tilt_deg: float):
+    """A mug (tilted about base x by ``tilt_deg``) holding three marbles and a die, and a box holding two dice."""
+    contents = "".join(
+        f'[[objects]]\nname = "{name}"\nkind = "{kind}"\ninside = "{host}"\n{"target = true" if name == "m0" else ""}\n'
+        for name, kind, host in [
+            ("m0", "marble", "mug"),
+            ("m1", "marble", "mug"),
+            ("m2", "marble", "mug"),
+            ("d0", "die", "mug"),
+            ("d1", "die", "box"),
+            ("d2", "die", "box"),
+        ]
+    )
+    text = (
+        'name = "packed"\nquery = "How many marbles are in the mug?"\nquery_kind = "count"\n'
+        f'[[objects]]\nname = "mug"\nkind = "coffee_mug"\npos = [0.1, 0.5, 0.0]\neuler_deg = [{tilt_deg}, 0.0, 0.0]\n'
+        '[[objects]]\nname = "box"\nkind = "lidded_box"\npos = [-0.15, 0.45, 0.0]\n' + contents
+    )
+    return scene_from_dict(tomllib.loads(text))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("tilt_deg", [0.0, 40.0, -65.0])
+def test_packed_contents_do_not_intersect_each_other_their_container_or_the_table(tilt_deg):
+    scene = _packed_scene(tilt_deg)
+    with SimWorld(scene, "panda") as world:
+        model, data = world.model, world.data
+        parts = {  # the geoms that collide, not the drawn details
+            name: [int(g) for g in np.flatnonzero((model.geom_bodyid == body) & (model.geom_group != DETAIL_GROUP))]
+            for name, body in world.built.object_bodies.items()
+        }
+        parts["table"] = [model.geom("table").id]
+        for content in (o for o in scene.objects if o.inside is not None):
+            others = [o.name for o in scene.objects if o.name != content.name and o.inside in (content.inside, None)]
+            for other in [*others, "table"]:
+                for g, h in itertools.product(parts[content.name], parts[other]):
+                    distance = mujoco.mj_geomDistance(model, data, g, h, 0.05, None)
+                    assert distance > 0.0, f"{content.name} meets {other} (geoms {g}, {h}: {distance:.5f} m)"

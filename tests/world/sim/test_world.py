@@ -196,3 +196,29 @@ def test_the_methods_of_a_trial_plan_its_approach_once_per_process(world_factory
     finally:
         again.close()
         other.close()
+
+
+@pytest.mark.slow
+def test_a_count_querys_group_covers_n_times_its_least_visible_members_pixels(tmp_path):
+    path = tmp_path / "marbles.toml"
+    path.write_text(
+        'name = "marbles"\nquery = "How many marbles are in the mug?"\nquery_kind = "count"\n'
+        '[[objects]]\nname = "mug"\nkind = "coffee_mug"\npos = [0.15, 0.52, 0.0]\neuler_deg = [-50.0, 0.0, 0.0]\n'
+        + "".join(
+            f'[[objects]]\nname = "{n}"\nkind = "{k}"\ninside = "mug"\ntarget = {str(n == "m1").lower()}\n'
+            for n, k in [("m1", "marble"), ("m2", "marble"), ("m3", "marble"), ("die", "die")]
+        )
+    )
+    scene = load_scene(path)
+    assert scene.target_group == ("m1", "m2", "m3")
+    with SimWorld(scene, "panda") as world:
+        into_the_mug = world.T_base_goal  # derived: out of the mug's opening, looking at the marbles
+        seen = world.visible_pixels(into_the_mug)
+        least = min(seen[n] for n in scene.target_group)
+        assert least > 0 and seen["die"] > 0
+        assert world.target_pixels(into_the_mug) == 3 * least
+        coarse = world.target_pixels(into_the_mug, downscale=4)
+        assert abs(coarse - 3 * least) < 0.3 * 3 * least
+        home = world.visible_pixels()
+        assert world.target_pixels() == 3 * min(home[n] for n in scene.target_group)
+        assert world.target_identifiable(into_the_mug) == (3 * least >= world.answerable_pixels)

@@ -77,12 +77,13 @@ def _inside_pose(host: PlacedObject, offset: np.ndarray, reach: float) -> np.nda
     return host.T_base_obj @ make_transform(np.eye(3), p_local)
 
 
-def _derived_goal(target: PlacedObject, host: PlacedObject | None) -> np.ndarray:
-    """A goal view when the file gives none: 0.2 m out of the host's opening, looking at the target.
+def _derived_goal(targets: list[PlacedObject], host: PlacedObject | None) -> np.ndarray:
+    """A goal view when the file gives none: 0.2 m out of the host's opening, looking at the
+    target (the mean of the centres of a count query's group, :attr:`Scene.target_group`).
 
     Without a host, 0.25 m straight above the target, looking down.
     """
-    centre = target.T_base_obj @ np.array([0.0, 0.0, target.shape.half_height, 1.0])
+    centre = np.mean([t.T_base_obj @ np.array([0.0, 0.0, t.shape.half_height, 1.0]) for t in targets], axis=0)
     if host is None:
         eye = centre[:3] + np.array([0.0, 0.0, 0.25])
     else:
@@ -133,5 +134,6 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
         p_goal = (group_motion[group] @ np.array([*scene.goal.pos, 1.0]))[:3]
         T_goal = make_transform(euler_xyz_to_matrix(np.deg2rad(scene.goal.euler_deg)), p_goal)
     else:
-        T_goal = _derived_goal(placed[target.name], placed[target.inside] if target.inside else None)
+        counted = [placed[name] for name in scene.target_group]
+        T_goal = _derived_goal(counted, placed[target.inside] if target.inside else None)
     return Placement(tuple(placed[o.name] for o in scene.objects), T_goal, scene.table)
