@@ -6,8 +6,10 @@ import itertools
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
+from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.errors import SceneError
 from apvlm.core.grading import (
     Container,
@@ -20,7 +22,7 @@ from apvlm.core.grading import (
     telling_answers,
 )
 from apvlm.core.scene import load_scene, packaged_scenes, scene_from_dict
-from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, packing
+from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, envelope, packing
 
 
 @pytest.mark.parametrize(
@@ -324,13 +326,51 @@ def test_four_contents_fit_in_a_mug_and_a_tilted_one():
         assert len(scene.target_group) == 3 and scene.answers == ("3",)
 
 
-@pytest.mark.parametrize("radii", [[0.01], [0.01, 0.02], [0.008, 0.008, 0.011], [0.012, 0.005, 0.009, 0.012]])
-def test_packed_footprints_keep_the_clearance_between_them_and_lie_within_the_reach(radii):
-    offsets, reach = packing(radii)
-    assert offsets.shape == (len(radii), 2)
-    for (i, a), (j, b) in itertools.combinations(enumerate(offsets), 2):
-        assert math.dist(a, b) >= radii[i] + radii[j] + CLEARANCE_M - 1e-12
-    for offset, r in zip(offsets, radii, strict=True):
-        assert math.hypot(*offset) + r <= reach + 1e-12
-    if len(radii) == 1:
-        assert reach == radii[0] and not offsets.any()  # one content stands on the centre, as it always did
+def _keeps_the_clearance(contents, offsets, reach):
+    """Whether packed contents keep CLEARANCE_M apart and lie within ``reach``: as discs of their
+    radius round a ring, or as their outlines' boxes in a row (offsets on the y axis)."""
+    lo = np.array([env.outline.min(axis=0) for env in contents]) + offsets
+    hi = np.array([env.outline.max(axis=0) for env in contents]) + offsets
+    if np.allclose(offsets[:, 0], 0.0):  # a row: boxes along y
+        order = np.argsort(offsets[:, 1])
+        gaps = lo[order[1:], 1] - hi[order[:-1], 1]
+        far = np.maximum(np.abs(lo), np.abs(hi))
+        return bool(np.all(gaps >= CLEARANCE_M - 1e-12) and np.hypot(far[:, 0], far[:, 1]).max() <= reach + 1e-12)
+    radii = [env.radius for env in contents]
+    apart = all(
+        math.dist(a, b) >= radii[i] + radii[j] + CLEARANCE_M - 1e-12
+        for (i, a), (j, b) in itertools.combinations(enumerate(offsets), 2)
+    )
+    return apart and all(math.hypot(*o) + r <= reach + 1e-12 for o, r in zip(offsets, radii, strict=True))
+
+
+def test_round_contents_pack_in_a_ring_and_lying_ones_in_a_row_with_the_clearance_between_them():
+    marble, die, battery, key = (envelope(k, CATALOGUE[k].size) for k in ("marble", "die", "aa_battery", "key"))
+    offsets, reach = packing([marble])
+    assert reach == marble.radius and not offsets.any()  # one content stands on the centre, as it always did
+    for contents in ([marble] * 4, [marble, marble, die], [die, marble], [battery] * 3, [key, battery], [die] * 4):
+        offsets, reach = packing(contents)
+        assert offsets.shape == (len(contents), 2) and _keeps_the_clearance(contents, offsets, reach), contents
+    ring, _ = packing([marble] * 4)
+    assert not np.allclose(ring[:, 0], 0.0)  # round ones round a ring
+    offsets, reach = packing([battery] * 3)  # lying ones side by side, their long sides together
+    half_x, half_y = battery.outline.max(axis=0)
+    assert np.allclose(offsets[:, 0], 0.0) and np.allclose(np.diff(offsets[:, 1]), 2 * half_y + CLEARANCE_M)
+    assert reach == pytest.approx(math.hypot(half_x, 3 * half_y + CLEARANCE_M))
+
+
+@pytest.mark.parametrize(
+    "kind, most",
+    [("marble", 4), ("die", 4), ("coin", 4), ("screw", 4), ("lego_brick", 3), ("aa_battery", 3), ("eraser", 2)]
+    + [("walnut", 2), ("golf_ball", 1), ("key", 1)],
+)
+def test_a_mug_holds_as_many_of_a_kind_as_the_docs_say(kind, most):
+    def holds(n: int) -> bool:
+        contents = "".join(_content(f"c{i}", kind, target=i == 0) for i in range(n))
+        try:
+            scene_from_dict(tomllib.loads(_scene("count", "How many are in the mug?", contents)))
+        except SceneError:
+            return False
+        return True
+
+    assert holds(most) and (most == MAX_CONTENTS or not holds(most + 1))

@@ -115,7 +115,7 @@ pos = [0.2, 0.5, 0.0]
                 '[[objects]]\nname = "box"',
                 '[[objects]]\nname = "cube"\nkind = "cube"\ninside = "mug"\n[[objects]]\nname = "box"',
             ),
-            "objects[2].inside: the 2 objects inside 'mug', packed on its floor, reach 0.0435 m from its axis",
+            "objects[2].inside: the 2 objects inside 'mug', packed on its floor, reach 0.0407 m from its axis",
         ),
         # a target in no container while the query asks what is inside one
         (

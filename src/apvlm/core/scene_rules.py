@@ -19,9 +19,9 @@ and turn of at most ``yaw_deg`` about its axis). Footprints of two top-level obj
 meet, and each must lie on :data:`TABLE_X` x :data:`TABLE_Y`.
 
 Contents: a container holds at most :data:`MAX_CONTENTS` objects, which placement stands side by
-side on its floor as :func:`packing` arranges them; the pack's reach about its centre must leave
-:data:`CLEARANCE_M` inside the cavity's radius at the floor, and no content may be taller than
-the cavity is deep.
+side on its floor as :func:`packing` arranges them (round a ring, or in a row); the pack's reach
+about its centre must leave :data:`CLEARANCE_M` inside the cavity's radius at the floor, and no
+content may be taller than the cavity is deep.
 
 Goal: the ``[goal]`` view's camera position lies over the table top, at most
 ``REACH_M[1]`` from the robot's base in the table plane (jitter included: it moves with the
@@ -266,24 +266,38 @@ def _points_to_edges(points: np.ndarray, poly: np.ndarray) -> float:
     return float(np.sqrt(((rel - t[..., None] * d) ** 2).sum(axis=-1)).min())
 
 
-def packing(radii: Sequence[float]) -> tuple[np.ndarray, float]:
-    """How contents of footprint radii ``radii`` [m] stand together on a cavity's floor.
+def packing(contents: Sequence[Envelope]) -> tuple[np.ndarray, float]:
+    """How contents of these envelopes stand together on a cavity's floor, each two at least
+    :data:`CLEARANCE_M` apart.
 
-    One content stands on the pack's centre; n > 1 stand evenly round a ring about it, the
-    first on its +x side, each two at least :data:`CLEARANCE_M` apart (the ring's radius is set
-    by the largest of them, so they never meet whatever their turn about their axes).
+    One content stands on the pack's centre. Two or more stand either evenly round a *ring*
+    about it, the first on its +x side (the ring's radius is set by the largest footprint
+    radius, so they never meet whatever their turn), or side by side in a *row* along y, their
+    outlines' bounding boxes (in the container's frame, whose orientation they take) that far
+    apart: whichever reaches less far from the centre (the ring on a tie). Round things pack
+    best in a ring; things that lie, a brick, a battery, a screw, best in a row.
 
     Returns:
         (n, 2) the contents' axes relative to the pack's centre, in the container's xy plane [m],
         and the pack's reach: the radius about its centre that holds every footprint [m].
     """
-    n = len(radii)
+    n = len(contents)
     if n == 1:
-        return np.zeros((1, 2)), float(radii[0])
-    largest = max(radii)
+        return np.zeros((1, 2)), contents[0].radius
+    largest = max(env.radius for env in contents)
     ring = (largest + 0.5 * CLEARANCE_M) / math.sin(math.pi / n)
     angles = 2.0 * np.pi * np.arange(n) / n
-    return ring * np.column_stack([np.cos(angles), np.sin(angles)]), ring + largest
+    best = ring * np.column_stack([np.cos(angles), np.sin(angles)]), ring + largest
+    lo = np.array([env.outline.min(axis=0) for env in contents])  # (n, 2) each outline's bounding box
+    hi = np.array([env.outline.max(axis=0) for env in contents])
+    widths = hi[:, 1] - lo[:, 1]
+    low_edges = np.concatenate([[0.0], np.cumsum(widths + CLEARANCE_M)[:-1]]) - 0.5 * (
+        widths.sum() + (n - 1) * CLEARANCE_M
+    )
+    row = np.column_stack([np.zeros(n), low_edges - lo[:, 1]])
+    far = np.maximum(np.abs(row + lo), np.abs(row + hi))  # (n, 2) each box's furthest x and y from the centre
+    reach = float(np.hypot(far[:, 0], far[:, 1]).max())
+    return (row, reach) if reach < best[1] else best
 
 
 def layout_problem(scene: _Scene) -> str | None:
@@ -332,29 +346,29 @@ def layout_problem(scene: _Scene) -> str | None:
                     + " (their footprints on the table meet)"
                 )
         footprints.append((i, polygon, pad))
-    held: dict[str, list[float]] = {}  # container name -> its contents' footprint radii so far
+    held: dict[str, list[Envelope]] = {}  # container name -> its contents' envelopes so far
     for i, (obj, env) in enumerate(zip(scene.objects, envs, strict=True)):
         if obj.inside is None:
             continue
         host = envs[index[obj.inside]]
         if host.cavity_radius is None or host.cavity_floor is None:
             continue  # not a container: the reference check names it
-        radii = held.setdefault(obj.inside, [])
-        radii.append(env.radius)
-        if len(radii) > MAX_CONTENTS:
+        packed = held.setdefault(obj.inside, [])
+        packed.append(env)
+        if len(packed) > MAX_CONTENTS:
             return (
                 f"objects[{i}].inside: {obj.inside!r} already holds {MAX_CONTENTS} objects, the most a container holds"
             )
         room = host.cavity_radius - CLEARANCE_M
-        _, reach = packing(radii)
+        _, reach = packing(packed)
         if reach > room:
-            if len(radii) == 1:
+            if len(packed) == 1:
                 return (
                     f"objects[{i}].size: the {obj.kind} ({env.radius:.3g} m from its axis) does not fit in "
                     f"{obj.inside!r} (room for {room:.3g} m at its floor)"
                 )
             return (
-                f"objects[{i}].inside: the {len(radii)} objects inside {obj.inside!r}, packed on its floor, "
+                f"objects[{i}].inside: the {len(packed)} objects inside {obj.inside!r}, packed on its floor, "
                 f"reach {reach:.3g} m from its axis (room for {room:.3g} m at its floor)"
             )
         depth = host.height - host.cavity_floor

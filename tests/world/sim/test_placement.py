@@ -45,7 +45,8 @@ def test_the_goal_position_still_follows_the_jittered_target():
 
 
 def _packed_scene(tilt_deg: float):
-    """A mug (tilted about base x by ``tilt_deg``) holding three marbles and a die, and a box holding two dice."""
+    """A mug holding three marbles and a die, packed round a ring, and a box holding three
+    batteries, packed in a row, both tilted about base x by ``tilt_deg``."""
     contents = "".join(
         f'[[objects]]\nname = "{name}"\nkind = "{kind}"\ninside = "{host}"\n{"target = true" if name == "m0" else ""}\n'
         for name, kind, host in [
@@ -53,14 +54,16 @@ def _packed_scene(tilt_deg: float):
             ("m1", "marble", "mug"),
             ("m2", "marble", "mug"),
             ("d0", "die", "mug"),
-            ("d1", "die", "box"),
-            ("d2", "die", "box"),
+            ("b0", "aa_battery", "box"),
+            ("b1", "aa_battery", "box"),
+            ("b2", "aa_battery", "box"),
         ]
     )
     text = (
         'name = "packed"\nquery = "How many marbles are in the mug?"\nquery_kind = "count"\n'
         f'[[objects]]\nname = "mug"\nkind = "coffee_mug"\npos = [0.1, 0.5, 0.0]\neuler_deg = [{tilt_deg}, 0.0, 0.0]\n'
-        '[[objects]]\nname = "box"\nkind = "lidded_box"\npos = [-0.15, 0.45, 0.0]\n' + contents
+        '[[objects]]\nname = "box"\nkind = "lidded_box"\npos = [-0.2, 0.45, 0.0]\n'
+        f"euler_deg = [{tilt_deg}, 0.0, 0.0]\n" + contents
     )
     return scene_from_dict(tomllib.loads(text))
 

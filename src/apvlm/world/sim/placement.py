@@ -20,7 +20,7 @@ import numpy as np
 from apvlm.core.errors import SceneError
 from apvlm.core.geometry import euler_xyz_to_matrix, look_at_rotation, make_transform, rot_z
 from apvlm.core.scene import Scene, SceneObject
-from apvlm.core.scene_rules import CLEARANCE_M, packing
+from apvlm.core.scene_rules import CLEARANCE_M, envelope, packing
 from apvlm.world.sim.objects import ObjectShape, support_min_z
 from apvlm.world.sim.shapes import make_shape
 
@@ -122,7 +122,7 @@ def place_scene(scene: Scene, rng: np.random.Generator | None = None) -> Placeme
         contents = [o for o in scene.objects if o.inside == host_name]
         if not contents:
             continue
-        offsets, reach = packing([shapes[o.name].footprint_radius for o in contents])
+        offsets, reach = packing([envelope(o.kind, o.dims()) for o in contents])
         for obj, offset in zip(contents, offsets, strict=True):
             placed[obj.name] = PlacedObject(obj, shapes[obj.name], _inside_pose(placed[host_name], offset, reach))
     target = scene.target
