@@ -44,6 +44,12 @@ def test_identity_takes_an_answers_words_in_a_row_not_negated(reply, right):
     assert names_answer(reply, ("golf ball", "golfball")) is right
 
 
+def test_identity_negations_no_ball_not_a_key():
+    assert names_answer("a ball", ("ball",)) and not names_answer("no ball", ("ball",))
+    assert names_answer("It is a key.", ("key",)) and not names_answer("It is not a key.", ("key",))
+    assert names_answer("not a coin, a key", ("key",))  # the key is not negated
+
+
 @pytest.mark.parametrize(
     "reply, number",
     [
@@ -66,6 +72,29 @@ def test_identity_takes_an_answers_words_in_a_row_not_negated(reply, right):
 )
 def test_count_reads_the_first_number_the_reply_gives(reply, number):
     assert count_given(reply) == number
+
+
+@pytest.mark.parametrize(
+    "reply, number",
+    [
+        ("I see one die and three marbles", 3),
+        ("1 die 2 marbles", 2),
+        ("three red marbles and a die", 3),
+        ("two small blue glass marbles, one die", 2),
+        ("No die, but three marbles.", 3),
+        ("one glass marble", 1),
+        ("3 or 4 marbles", 4),  # no number is skipped on the way to the name
+        ("There are 3.", 3),  # no name: the first number
+    ],
+)
+def test_count_takes_the_number_before_what_is_counted(reply, number):
+    assert count_given(reply, ("marble", "glass marble")) == number
+
+
+def test_count_names_take_their_plurals():
+    assert count_given("one ping pong ball and two golf balls", ("golf ball", "golfball")) == 2
+    assert count_given("a die and 2 batteries", ("battery", "aa battery")) == 2
+    assert count_given("1 key, 3 strawberries", ("strawberry",)) == 3
 
 
 def test_count_accepts_only_the_right_number():
@@ -213,6 +242,7 @@ def test_a_count_query_counts_the_targets_kind_in_its_container():
     scene = scene_from_dict(tomllib.loads(SCENES["count"][0]))
     assert scene.target_group == ("m1", "m2", "m3")
     assert scene.accepts("There are three marbles.") and not scene.accepts("four") and not scene.accepts("5")
+    assert scene.accepts("one die and three marbles") and not scene.accepts("three dice and one marble")
     # every query kind but count is about the target alone
     for kind, query in (("identity", "What is in the mug?"), ("colour", "What colour?"), ("which", "Which one?")):
         text = SCENES["count"][0].replace('"count"', f'"{kind}"').replace("How many marbles are in the mug?", query)

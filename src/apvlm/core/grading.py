@@ -5,9 +5,10 @@ asks for, and :meth:`~apvlm.core.scene.Scene.accepts` hands the reply to that ki
 
 - **identity** (:func:`names_answer`): the words of an accepted answer appear in the reply in
   a row, not negated ("A white golf ball." names "golf ball"; "not a golf ball" does not).
-- **count** (:func:`grade_count`): the first number the reply gives, not negated, is the count:
-  digits or number words ("3", "three"); "none", "nothing", "zero" and "no" before a word
-  ("no marbles") give 0. "Not 2 but 3" gives 3.
+- **count** (:func:`grade_count`): the number the reply gives is the count: digits or number
+  words ("3", "three"); "none", "nothing", "zero" and "no" before a word ("no marbles") give 0.
+  The number given is the first, not negated, that comes before what is counted ("one die and
+  three marbles" gives 3), or else the first not negated ("Not 2 but 3" gives 3).
 - **colour** (:func:`grade_colour`): the first colour the reply names, not negated, is an
   accepted one, synonyms folded together (grey and gray, golden and gold, crimson and red, ...):
   "not blue but red" names red.
@@ -98,25 +99,49 @@ def names_answer(reply: str, answers: Sequence[str]) -> bool:
     return any(_finds(said, words(answer)) for answer in answers)
 
 
-def count_given(reply: str) -> int | None:
-    """The first number ``reply`` gives, not negated (see the module docs); None when it gives none."""
+def _plurals(phrase: list[str]) -> list[tuple[str, ...]]:
+    """``phrase`` with its last word as it is and in its plural forms ("battery": "batteries")."""
+    *head, last = phrase
+    forms = {last, last + "s", last + "es"} | ({last[:-1] + "ies"} if last.endswith("y") else set())
+    return [(*head, form) for form in sorted(forms)]
+
+
+def count_given(reply: str, names: Sequence[str] = ()) -> int | None:
+    """The number ``reply`` gives (see the module docs); None when it gives none.
+
+    Args:
+        reply: The reply.
+        names: What the counted objects are called ("marble"); the first number, not negated,
+            that comes right before one of them (at most two words between: "three red
+            marbles") is the one given, so "one die and three marbles" gives 3. When no number
+            comes before a name, the first number not negated.
+    """
+    phrases = [p for name in names if (w := words(name)) for p in _plurals(w)]
+    first: int | None = None
     for clause in re.split(r"[.,;:!?]+", reply):
         said = words(clause)
         for i, word in enumerate(said):
             if negated(said[:i]):
                 continue
             if word.isdigit():
-                return int(word)
-            if word in _NUMBERS:
-                return _NUMBERS[word]
-            if word in _NOTHING or (word == "no" and i + 1 < len(said)):
-                return 0
-    return None
+                number = int(word)
+            elif word in _NUMBERS:
+                number = _NUMBERS[word]
+            elif word in _NOTHING or (word == "no" and i + 1 < len(said)):
+                number = 0
+            else:
+                continue
+            after = said[i + 1 : i + 4 + max((len(p) for p in phrases), default=0)]
+            between = [k for k in range(3) if not any(w.isdigit() or w in _NUMBERS for w in after[:k])]
+            if any(tuple(after[k : k + len(p)]) == p for p in phrases for k in between):
+                return number
+            first = number if first is None else first
+    return first
 
 
-def grade_count(reply: str, count: int) -> bool:
-    """The count grader: whether the number ``reply`` gives is ``count``."""
-    return count_given(reply) == count
+def grade_count(reply: str, count: int, names: Sequence[str] = ()) -> bool:
+    """The count grader: whether the number ``reply`` gives (:func:`count_given`) is ``count``."""
+    return count_given(reply, names) == count
 
 
 def colour_named(text: str) -> str | None:

@@ -279,7 +279,7 @@ class Scene(_Strict):
                 )
             return "answers: missing; list the accepted answers (a target of a catalogue kind has them by default)"
         for i, answer in enumerate(self.answers):
-            if kind == "count" and not grading.grade_count(answer, len(self.target_group)):
+            if kind == "count" and not grading.grade_count(answer, len(self.target_group), _kind_names(target)):
                 return (
                     f"answers[{i}]: {answer!r} does not give {len(self.target_group)}, the number of "
                     f"{target.kind} objects inside {target.inside!r}"
@@ -319,7 +319,7 @@ class Scene(_Strict):
         accepted one; which: it tells the target's container apart from the others.
         """
         if self.query_kind == "count":
-            return grading.grade_count(answer, len(self.target_group))
+            return grading.grade_count(answer, len(self.target_group), _kind_names(self.target))
         if self.query_kind == "colour":
             return grading.grade_colour(answer, self.answers)
         if self.query_kind == "which":
@@ -335,12 +335,17 @@ class Scene(_Strict):
         raise SceneError(f"scene {self.name!r} has no object {name!r} (objects: {[o.name for o in self.objects]})")
 
 
+def _kind_names(obj: SceneObject) -> tuple[str, ...]:
+    """What ``obj``'s kind is called: a catalogue kind's answers, or the geometric kind's name."""
+    entry = CATALOGUE.get(obj.kind)
+    return entry.answers if entry is not None else (obj.kind,)
+
+
 def _container(obj: SceneObject) -> grading.Container:
     """``obj`` as a reply may name it: by name, by what its kind is called, by its colour's name."""
     entry = CATALOGUE.get(obj.kind)
-    if entry is None:
-        return grading.Container(obj.name, (obj.kind,))
-    return grading.Container(obj.name, entry.answers, entry.colour(obj.colour).name if obj.rgba is None else None)
+    colour = entry.colour(obj.colour).name if entry is not None and obj.rgba is None else None
+    return grading.Container(obj.name, _kind_names(obj), colour)
 
 
 def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[str, ...]:
