@@ -300,7 +300,7 @@ ON_TABLE = '[[objects]]\nname = "{name}"\nkind = "{kind}"\npos = [0.3, 0.3, 0.0]
         ),
         (
             SCENES["which"][0].replace('kind = "plastic_cup"\ncolour = "blue"', 'kind = "coffee_mug"\ncolour = "red"'),
-            "query_kind: 'cup' holds the target but has the kind and colour of another container",
+            "query_kind: 'cup' holds the target but is called what another container is, by kind and colour",
         ),
         (
             _scene(

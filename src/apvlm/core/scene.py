@@ -268,8 +268,8 @@ class Scene(_Strict):
             holder, others = self.holder_and_others()
             if not grading.telling_answers(holder, others):
                 return (
-                    f"query_kind: {holder.name!r} holds the target but has the kind and colour of another "
-                    "container; a which query's containers must differ in kind or colour"
+                    f"query_kind: {holder.name!r} holds the target but is called what another container is, "
+                    "by kind and colour; a which query's containers must differ in kind or colour"
                 )
         if not self.answers:
             if kind == "colour":
@@ -299,10 +299,7 @@ class Scene(_Strict):
     def target_group(self) -> tuple[str, ...]:
         """The names of the objects the query is about, in file order: for a count query, the
         objects of the target's kind inside its container (the target among them); else the target."""
-        target = self.target
-        if self.query_kind != "count":
-            return (target.name,)
-        return tuple(o.name for o in self.objects if o.kind == target.kind and o.inside == target.inside)
+        return _counted(self.objects) if self.query_kind == "count" else (self.target.name,)
 
     def holder_and_others(self) -> tuple[grading.Container, list[grading.Container]]:
         """The container holding the target and the scene's other containers, as a reply names
@@ -333,6 +330,12 @@ class Scene(_Strict):
             if obj.name == name:
                 return obj
         raise SceneError(f"scene {self.name!r} has no object {name!r} (objects: {[o.name for o in self.objects]})")
+
+
+def _counted(objects: Sequence[SceneObject]) -> tuple[str, ...]:
+    """The names of the objects of the target's kind inside the target's container, in file order."""
+    target = next(o for o in objects if o.target)
+    return tuple(o.name for o in objects if o.kind == target.kind and o.inside == target.inside)
 
 
 def _kind_names(obj: SceneObject) -> tuple[str, ...]:
@@ -368,7 +371,7 @@ def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[st
     if target.inside is None:
         return ()
     if query_kind == "count":
-        return (str(sum(o.kind == target.kind and o.inside == target.inside for o in objects)),)
+        return (str(len(_counted(objects))),)
     containers = [_container(o) for o in objects if o.kind in CONTAINER_KINDS]
     holders = [c for c in containers if c.name == target.inside]
     if query_kind != "which" or len(holders) != 1:
