@@ -6,8 +6,10 @@ import itertools
 import math
 import tomllib
 
+import numpy as np
 import pytest
 
+from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.errors import SceneError
 from apvlm.core.grading import (
     Container,
@@ -20,7 +22,7 @@ from apvlm.core.grading import (
     telling_answers,
 )
 from apvlm.core.scene import load_scene, packaged_scenes, scene_from_dict
-from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, packing
+from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, envelope, packing
 
 
 @pytest.mark.parametrize(
@@ -40,6 +42,12 @@ from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, packing
 )
 def test_identity_takes_an_answers_words_in_a_row_not_negated(reply, right):
     assert names_answer(reply, ("golf ball", "golfball")) is right
+
+
+def test_identity_negations_no_ball_not_a_key():
+    assert names_answer("a ball", ("ball",)) and not names_answer("no ball", ("ball",))
+    assert names_answer("It is a key.", ("key",)) and not names_answer("It is not a key.", ("key",))
+    assert names_answer("not a coin, a key", ("key",))  # the key is not negated
 
 
 @pytest.mark.parametrize(
@@ -64,6 +72,29 @@ def test_identity_takes_an_answers_words_in_a_row_not_negated(reply, right):
 )
 def test_count_reads_the_first_number_the_reply_gives(reply, number):
     assert count_given(reply) == number
+
+
+@pytest.mark.parametrize(
+    "reply, number",
+    [
+        ("I see one die and three marbles", 3),
+        ("1 die 2 marbles", 2),
+        ("three red marbles and a die", 3),
+        ("two small blue glass marbles, one die", 2),
+        ("No die, but three marbles.", 3),
+        ("one glass marble", 1),
+        ("3 or 4 marbles", 4),  # no number is skipped on the way to the name
+        ("There are 3.", 3),  # no name: the first number
+    ],
+)
+def test_count_takes_the_number_before_what_is_counted(reply, number):
+    assert count_given(reply, ("marble", "glass marble")) == number
+
+
+def test_count_names_take_their_plurals():
+    assert count_given("one ping pong ball and two golf balls", ("golf ball", "golfball")) == 2
+    assert count_given("a die and 2 batteries", ("battery", "aa battery")) == 2
+    assert count_given("1 key, 3 strawberries", ("strawberry",)) == 3
 
 
 def test_count_accepts_only_the_right_number():
@@ -211,6 +242,7 @@ def test_a_count_query_counts_the_targets_kind_in_its_container():
     scene = scene_from_dict(tomllib.loads(SCENES["count"][0]))
     assert scene.target_group == ("m1", "m2", "m3")
     assert scene.accepts("There are three marbles.") and not scene.accepts("four") and not scene.accepts("5")
+    assert scene.accepts("one die and three marbles") and not scene.accepts("three dice and one marble")
     # every query kind but count is about the target alone
     for kind, query in (("identity", "What is in the mug?"), ("colour", "What colour?"), ("which", "Which one?")):
         text = SCENES["count"][0].replace('"count"', f'"{kind}"').replace("How many marbles are in the mug?", query)
@@ -268,7 +300,7 @@ ON_TABLE = '[[objects]]\nname = "{name}"\nkind = "{kind}"\npos = [0.3, 0.3, 0.0]
         ),
         (
             SCENES["which"][0].replace('kind = "plastic_cup"\ncolour = "blue"', 'kind = "coffee_mug"\ncolour = "red"'),
-            "query_kind: 'cup' holds the target but has the kind and colour of another container",
+            "query_kind: 'cup' holds the target but is called what another container is, by kind and colour",
         ),
         (
             _scene(
@@ -324,13 +356,51 @@ def test_four_contents_fit_in_a_mug_and_a_tilted_one():
         assert len(scene.target_group) == 3 and scene.answers == ("3",)
 
 
-@pytest.mark.parametrize("radii", [[0.01], [0.01, 0.02], [0.008, 0.008, 0.011], [0.012, 0.005, 0.009, 0.012]])
-def test_packed_footprints_keep_the_clearance_between_them_and_lie_within_the_reach(radii):
-    offsets, reach = packing(radii)
-    assert offsets.shape == (len(radii), 2)
-    for (i, a), (j, b) in itertools.combinations(enumerate(offsets), 2):
-        assert math.dist(a, b) >= radii[i] + radii[j] + CLEARANCE_M - 1e-12
-    for offset, r in zip(offsets, radii, strict=True):
-        assert math.hypot(*offset) + r <= reach + 1e-12
-    if len(radii) == 1:
-        assert reach == radii[0] and not offsets.any()  # one content stands on the centre, as it always did
+def _keeps_the_clearance(contents, offsets, reach):
+    """Whether packed contents keep CLEARANCE_M apart and lie within ``reach``: as discs of their
+    radius round a ring, or as their outlines' boxes in a row (offsets on the y axis)."""
+    lo = np.array([env.outline.min(axis=0) for env in contents]) + offsets
+    hi = np.array([env.outline.max(axis=0) for env in contents]) + offsets
+    if np.allclose(offsets[:, 0], 0.0):  # a row: boxes along y
+        order = np.argsort(offsets[:, 1])
+        gaps = lo[order[1:], 1] - hi[order[:-1], 1]
+        far = np.maximum(np.abs(lo), np.abs(hi))
+        return bool(np.all(gaps >= CLEARANCE_M - 1e-12) and np.hypot(far[:, 0], far[:, 1]).max() <= reach + 1e-12)
+    radii = [env.radius for env in contents]
+    apart = all(
+        math.dist(a, b) >= radii[i] + radii[j] + CLEARANCE_M - 1e-12
+        for (i, a), (j, b) in itertools.combinations(enumerate(offsets), 2)
+    )
+    return apart and all(math.hypot(*o) + r <= reach + 1e-12 for o, r in zip(offsets, radii, strict=True))
+
+
+def test_round_contents_pack_in_a_ring_and_lying_ones_in_a_row_with_the_clearance_between_them():
+    marble, die, battery, key = (envelope(k, CATALOGUE[k].size) for k in ("marble", "die", "aa_battery", "key"))
+    offsets, reach = packing([marble])
+    assert reach == marble.radius and not offsets.any()  # one content stands on the centre, as it always did
+    for contents in ([marble] * 4, [marble, marble, die], [die, marble], [battery] * 3, [key, battery], [die] * 4):
+        offsets, reach = packing(contents)
+        assert offsets.shape == (len(contents), 2) and _keeps_the_clearance(contents, offsets, reach), contents
+    ring, _ = packing([marble] * 4)
+    assert not np.allclose(ring[:, 0], 0.0)  # round ones round a ring
+    offsets, reach = packing([battery] * 3)  # lying ones side by side, their long sides together
+    half_x, half_y = battery.outline.max(axis=0)
+    assert np.allclose(offsets[:, 0], 0.0) and np.allclose(np.diff(offsets[:, 1]), 2 * half_y + CLEARANCE_M)
+    assert reach == pytest.approx(math.hypot(half_x, 3 * half_y + CLEARANCE_M))
+
+
+@pytest.mark.parametrize(
+    "kind, most",
+    [("marble", 4), ("die", 4), ("coin", 4), ("screw", 4), ("lego_brick", 3), ("aa_battery", 3), ("eraser", 2)]
+    + [("walnut", 2), ("golf_ball", 1), ("key", 1)],
+)
+def test_a_mug_holds_as_many_of_a_kind_as_the_docs_say(kind, most):
+    def holds(n: int) -> bool:
+        contents = "".join(_content(f"c{i}", kind, target=i == 0) for i in range(n))
+        try:
+            scene_from_dict(tomllib.loads(_scene("count", "How many are in the mug?", contents)))
+        except SceneError:
+            return False
+        return True
+
+    assert holds(most) and (most == MAX_CONTENTS or not holds(most + 1))

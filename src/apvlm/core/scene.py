@@ -1,8 +1,9 @@
 """Scene files: the table-top scenes an episode runs on (TOML, validated).
 
-A scene names the query, the accepted answers, the objects on the table and a goal view: the
-other reference of the PE / OE / OSR metrics (``--reference goal``; by default they are measured
-against the trial's derived reference view, :mod:`apvlm.episode.reference`).
+A scene names the query and its kind (what it asks, and so how :meth:`Scene.accepts` grades a
+reply, :mod:`apvlm.core.grading`), the accepted answers, the objects on the table and a goal
+view: the other reference of the PE / OE / OSR metrics (``--reference goal``; by default they
+are measured against the trial's derived reference view, :mod:`apvlm.episode.reference`).
 ``docs/scene-format.md`` documents every field (a test holds it to this module); this module
 reads and checks it. Bad files fail with
 :class:`~apvlm.core.errors.SceneError` naming the field and the reason.
@@ -267,8 +268,8 @@ class Scene(_Strict):
             holder, others = self.holder_and_others()
             if not grading.telling_answers(holder, others):
                 return (
-                    f"query_kind: {holder.name!r} holds the target but has the kind and colour of another "
-                    "container; a which query's containers must differ in kind or colour"
+                    f"query_kind: {holder.name!r} holds the target but is called what another container is, "
+                    "by kind and colour; a which query's containers must differ in kind or colour"
                 )
         if not self.answers:
             if kind == "colour":
@@ -278,7 +279,7 @@ class Scene(_Strict):
                 )
             return "answers: missing; list the accepted answers (a target of a catalogue kind has them by default)"
         for i, answer in enumerate(self.answers):
-            if kind == "count" and not grading.grade_count(answer, len(self.target_group)):
+            if kind == "count" and not grading.grade_count(answer, len(self.target_group), _kind_names(target)):
                 return (
                     f"answers[{i}]: {answer!r} does not give {len(self.target_group)}, the number of "
                     f"{target.kind} objects inside {target.inside!r}"
@@ -291,17 +292,14 @@ class Scene(_Strict):
 
     @property
     def target(self) -> SceneObject:
-        """The object whose identity answers the query."""
+        """The object the query is about (for a count query, one of :attr:`target_group`)."""
         return next(o for o in self.objects if o.target)
 
     @property
     def target_group(self) -> tuple[str, ...]:
         """The names of the objects the query is about, in file order: for a count query, the
         objects of the target's kind inside its container (the target among them); else the target."""
-        target = self.target
-        if self.query_kind != "count":
-            return (target.name,)
-        return tuple(o.name for o in self.objects if o.kind == target.kind and o.inside == target.inside)
+        return _counted(self.objects) if self.query_kind == "count" else (self.target.name,)
 
     def holder_and_others(self) -> tuple[grading.Container, list[grading.Container]]:
         """The container holding the target and the scene's other containers, as a reply names
@@ -318,7 +316,7 @@ class Scene(_Strict):
         accepted one; which: it tells the target's container apart from the others.
         """
         if self.query_kind == "count":
-            return grading.grade_count(answer, len(self.target_group))
+            return grading.grade_count(answer, len(self.target_group), _kind_names(self.target))
         if self.query_kind == "colour":
             return grading.grade_colour(answer, self.answers)
         if self.query_kind == "which":
@@ -334,12 +332,23 @@ class Scene(_Strict):
         raise SceneError(f"scene {self.name!r} has no object {name!r} (objects: {[o.name for o in self.objects]})")
 
 
+def _counted(objects: Sequence[SceneObject]) -> tuple[str, ...]:
+    """The names of the objects of the target's kind inside the target's container, in file order."""
+    target = next(o for o in objects if o.target)
+    return tuple(o.name for o in objects if o.kind == target.kind and o.inside == target.inside)
+
+
+def _kind_names(obj: SceneObject) -> tuple[str, ...]:
+    """What ``obj``'s kind is called: a catalogue kind's answers, or the geometric kind's name."""
+    entry = CATALOGUE.get(obj.kind)
+    return entry.answers if entry is not None else (obj.kind,)
+
+
 def _container(obj: SceneObject) -> grading.Container:
     """``obj`` as a reply may name it: by name, by what its kind is called, by its colour's name."""
     entry = CATALOGUE.get(obj.kind)
-    if entry is None:
-        return grading.Container(obj.name, (obj.kind,))
-    return grading.Container(obj.name, entry.answers, entry.colour(obj.colour).name if obj.rgba is None else None)
+    colour = entry.colour(obj.colour).name if entry is not None and obj.rgba is None else None
+    return grading.Container(obj.name, _kind_names(obj), colour)
 
 
 def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[str, ...]:
@@ -362,7 +371,7 @@ def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[st
     if target.inside is None:
         return ()
     if query_kind == "count":
-        return (str(sum(o.kind == target.kind and o.inside == target.inside for o in objects)),)
+        return (str(len(_counted(objects))),)
     containers = [_container(o) for o in objects if o.kind in CONTAINER_KINDS]
     holders = [c for c in containers if c.name == target.inside]
     if query_kind != "which" or len(holders) != 1:
