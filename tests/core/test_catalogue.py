@@ -6,7 +6,7 @@ import itertools
 
 import pytest
 
-from apvlm.core.catalogue import CATALOGUE
+from apvlm.core.catalogue import CATALOGUE, LOOK_ALIKES
 from apvlm.core.errors import SceneError
 from apvlm.core.scene import CONTAINER_KINDS, GEOMETRIC_KINDS, SIZE_DEFAULTS, scene_from_dict
 from apvlm.core.scene_rules import SIZE_RANGE_M, envelope
@@ -94,3 +94,13 @@ def test_a_query_naming_a_catalogue_container_as_a_person_would_must_hold_the_ta
     scene_from_dict({**data, "query": "What is in the jar?"})
     with pytest.raises(SceneError, match=r"the query asks about 'other', but the target 'thing' is inside 'container'"):
         scene_from_dict({**data, "query": "What is in the coffee mug?"})
+
+
+def test_look_alikes_are_contents_taken_for_each_other_both_ways_whose_answers_tell_them_apart():
+    assert "ping_pong_ball" in LOOK_ALIKES["golf_ball"] and "eraser" in LOOK_ALIKES["die"]
+    for kind, alikes in LOOK_ALIKES.items():
+        assert CATALOGUE[kind].role == "content" and alikes and kind not in alikes, kind
+        for other in alikes:
+            assert kind in LOOK_ALIKES[other], (kind, other)
+            scene = scene_from_dict(_scene(kind, "lidded_box"))
+            assert not any(scene.accepts(a) for a in CATALOGUE[other].answers), (kind, other)

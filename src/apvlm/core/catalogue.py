@@ -16,6 +16,11 @@ object's x, lying on the table.
 Answers are matched as a scene's ``answers`` are (:meth:`apvlm.core.scene.Scene.accepts`). They
 name the object as a person would ("golf ball", "lego brick") and no more generally than a
 look-alike would allow: "ball" is no answer for a golf ball, since a ping-pong ball is one too.
+
+Look-alikes (:data:`LOOK_ALIKES`) are kinds a person could take for each other at a glance or
+from afar (a white golf ball and a white ping-pong ball, a white die and a white eraser): the
+scene generator (:mod:`apvlm.app.scene_generator`) stands one beside a container, or in another
+container, so that a look from far away is not enough.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Literal
 
-__all__ = ["CATALOGUE", "Colour", "CatalogueKind", "catalogue_kind"]
+__all__ = ["CATALOGUE", "LOOK_ALIKES", "Colour", "CatalogueKind", "catalogue_kind"]
 
 
 @dataclass(frozen=True)
@@ -295,6 +300,27 @@ _KINDS = (
 
 CATALOGUE: dict[str, CatalogueKind] = {k.name: k for k in _KINDS}
 """Every catalogue kind by name, contents first."""
+
+
+_LOOK_ALIKE_PAIRS = (
+    ("golf_ball", "ping_pong_ball"),  # two white balls of 43 and 40 mm: only the dimples tell them apart
+    ("die", "eraser"),  # a small white block
+    ("eraser", "lego_brick"),  # a white block of about the size
+    ("coin", "key"),  # a flat piece of yellow metal
+    ("key", "screw"),  # a small piece of metal lying on its side
+    ("screw", "aa_battery"),  # a metal rod lying on its side
+    ("marble", "golf_ball"),  # a ball, the smaller further off
+    ("walnut", "ripe_strawberry"),  # a round thing of 26 to 33 mm with a wrinkled or seeded skin
+)
+
+LOOK_ALIKES: dict[str, tuple[str, ...]] = {
+    k.name: tuple(
+        sorted({b for a, b in _LOOK_ALIKE_PAIRS if a == k.name} | {a for a, b in _LOOK_ALIKE_PAIRS if b == k.name})
+    )
+    for k in _KINDS
+    if any(k.name in pair for pair in _LOOK_ALIKE_PAIRS)
+}
+"""Content kinds -> the content kinds a person could take them for (see the module docs); both ways."""
 
 
 def catalogue_kind(name: str) -> CatalogueKind | None:
