@@ -37,6 +37,8 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
         scene = load_scene(args.check)
         print(printable(f"{args.check}: ok ({scene.name}: {len(scene.objects)} objects, target {scene.target.name!r})"))
         return 0
+    if args.generate is not None:
+        return _generate_scenes(args)
     if args.render:
         from apvlm.app.scene_renders import render_scenes
 
@@ -47,6 +49,25 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     for name in packaged_scenes():
         scene = load_scene(name)
         print(printable(f"{name:20s} {scene.query:28s} {scene.description}"))
+    return 0
+
+
+def _generate_scenes(args: argparse.Namespace) -> int:
+    from apvlm.app.scene_generator import generate_scenes
+    from apvlm.cli.generation_bar import GenerationBar
+
+    if not args.out or not args.tier:
+        raise ConfigError("--generate N needs --tier easy|medium|hard and --out DIR")
+    out = Path(args.out)
+    with GenerationBar(enabled=not args.no_progress) as bar:
+        made = generate_scenes(
+            args.generate, seed=args.seed, tier=args.tier, out=out, overwrite=args.overwrite, on_progress=bar.show
+        )
+    print(printable(f"apvlm scenes: wrote {len(made.paths)} {args.tier} scene(s) (seed {args.seed}) into {out}"))
+    rejected = sum(made.rejected.values())
+    reasons = "".join(f"\n  {n} {reason}" for reason, n in sorted(made.rejected.items(), key=lambda r: (-r[1], r[0])))
+    print(printable(f"apvlm scenes: rejected {rejected} candidate(s){':' if rejected else ''}{reasons}"))
+    print(printable(f"apvlm scenes: digests of every scene file in {out} in {made.manifest}"))
     return 0
 
 
@@ -595,10 +616,24 @@ class _CommandParser(argparse.ArgumentParser):
 
 def _scenes_arguments(scenes: argparse.ArgumentParser) -> None:
     from apvlm.app.worlds import ROBOTS
+    from apvlm.core.scene import TIERS
 
     scenes.add_argument("--check", metavar="FILE", help="validate this scene file (or packaged name)")
     scenes.add_argument("--render", metavar="DIR", help="render every scene from home, goal and the side")
     scenes.add_argument("--robot", choices=ROBOTS, default="panda")
+    scenes.add_argument(
+        "--generate",
+        type=_positive_int,
+        metavar="N",
+        help="generate N scenes of --tier into --out, each checked on panda and ur5e before it is written",
+    )
+    scenes.add_argument("--seed", type=_non_negative_int, default=0, help="the generation's seed (default 0)")
+    scenes.add_argument("--tier", choices=TIERS, help="the generated scenes' tier")
+    scenes.add_argument("--out", type=_folder_name, help="folder of the generated scenes and their MANIFEST.sha256")
+    scenes.add_argument(
+        "--overwrite", action="store_true", help="replace generated scene files already in --out (else refused)"
+    )
+    scenes.add_argument("--no-progress", action="store_true", help="no progress bar")
     scenes.set_defaults(func=_cmd_scenes)
 
 
@@ -702,7 +737,7 @@ def _calibrate_arguments(calibrate: argparse.ArgumentParser) -> None:
 
 
 _COMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None]], ...] = (
-    ("scenes", "list the packaged scenes, or validate a scene file", _scenes_arguments),
+    ("scenes", "list the packaged scenes, validate a scene file, or generate checked scenes", _scenes_arguments),
     ("overlay", "draw the AP-VLM grid on your own photograph of the marker table", _overlay_arguments),
     ("run", "run one episode", _run_arguments),
     ("eval", "run a paper protocol or a sweep file, resumably", _eval_arguments),
