@@ -27,3 +27,18 @@ def test_generate_writes_checked_scenes_and_says_what_it_rejected(tmp_path, caps
     assert load_scene(out / "easy-01.toml").tier == "easy"
     assert main(["scenes", "--generate", "1", "--seed", "2", "--tier", "easy", "--out", str(out)]) == 2
     assert "already holds easy-01.toml; give --overwrite" in capsys.readouterr().err
+
+
+def test_the_rejections_are_printed_one_reason_a_line_most_first(tmp_path, capsys, monkeypatch):
+    from apvlm.app import scene_generator
+
+    made = scene_generator.Generation(
+        (tmp_path / "hard-01.toml",),
+        {"visible from home on ur5e": 1, "no reachable view shows it on panda": 7},
+        tmp_path / "MANIFEST.sha256",
+    )
+    monkeypatch.setattr(scene_generator, "generate_scenes", lambda *a, **k: made)
+    assert main(["scenes", "--generate", "1", "--tier", "hard", "--out", str(tmp_path), "--no-progress"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    start = lines.index("apvlm scenes: rejected 8 candidate(s):")
+    assert lines[start + 1 : start + 3] == ["  7 no reachable view shows it on panda", "  1 visible from home on ur5e"]

@@ -65,8 +65,9 @@ def _generate_scenes(args: argparse.Namespace) -> int:
         )
     print(printable(f"apvlm scenes: wrote {len(made.paths)} {args.tier} scene(s) (seed {args.seed}) into {out}"))
     rejected = sum(made.rejected.values())
-    reasons = "".join(f"\n  {n} {reason}" for reason, n in sorted(made.rejected.items(), key=lambda r: (-r[1], r[0])))
-    print(printable(f"apvlm scenes: rejected {rejected} candidate(s){':' if rejected else ''}{reasons}"))
+    print(printable(f"apvlm scenes: rejected {rejected} candidate(s){':' if rejected else ''}"))
+    for reason, n in sorted(made.rejected.items(), key=lambda r: (-r[1], r[0])):
+        print(printable(f"  {n} {reason}"))
     print(printable(f"apvlm scenes: digests of every scene file in {out} in {made.manifest}"))
     return 0
 
