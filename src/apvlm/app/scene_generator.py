@@ -169,6 +169,9 @@ _TILTING = ("coffee_mug", "paper_cup", "plastic_cup", "tin_can", "glass_jar")
 """Containers a tier may tilt; a bowl and a box with its lid ajar stay upright."""
 _PLAIN_COLOURS = {"white", "yellow", "orange", "blue", "green", "red", "pink", "black", "brown", "silver", "gold"}
 """Colours a colour query may ask about: those a person names without thinking (not brass, amber...)."""
+_PRINTED = ("eraser", "aa_battery")
+"""Kinds printed in other colours over much of them (a paper sleeve, a wrapper with a band), whose
+colour is no one word: no colour query asks about them."""
 _REGION_X = (-0.3, 0.3)
 _REGION_Y = (0.15, 0.72)
 """Where objects stand [m]: under the 3D grid (x -0.3 to 0.3, y 0.1 to 0.7), within the reach bounds."""
@@ -519,10 +522,10 @@ def _holders(target: CatalogueKind, knobs: TierKnobs, query_kind: str) -> list[s
 
 def _target_kinds(query_kind: str, knobs: TierKnobs) -> list[CatalogueKind]:
     """The content kinds a target of ``query_kind`` may be: for a colour query, those of more
-    than one plain colour (else the kind would tell the colour); for a count, those two of
-    which fit some container."""
+    than one plain colour (else the kind would tell the colour) that are not printed in others;
+    for a count, those two of which fit some container."""
     if query_kind == "colour":
-        return [k for k in _CONTENTS if len(_colours(k, plain=True)) > 1]
+        return [k for k in _CONTENTS if len(_colours(k, plain=True)) > 1 and k.name not in _PRINTED]
     return [k for k in _CONTENTS if _holders(k, knobs, query_kind)]
 
 
