@@ -509,7 +509,7 @@ def _room(content: CatalogueKind, container: CatalogueKind) -> int:
     if env.height > host.height - host.cavity_floor:
         return 0
     room = host.cavity_radius - CLEARANCE_M
-    return max((n for n in range(1, MAX_CONTENTS + 1) if packing([env.radius] * n)[1] <= room), default=0)
+    return max((n for n in range(1, MAX_CONTENTS + 1) if packing([env] * n)[1] <= room), default=0)
 
 
 def _holders(target: CatalogueKind, knobs: TierKnobs, query_kind: str) -> list[str]:
