@@ -61,6 +61,7 @@ def test_every_candidate_is_a_valid_scene_of_its_tier_and_query_kind(tier, query
         if query_kind == "count":
             group = scene.target_group
             assert len(group) >= 2 and scene.answers == (str(len(group)),)
+            assert scene.target.kind not in ("eraser", "lego_brick")  # two side by side read as one
             assert scene.query.startswith("How many ")
         elif query_kind == "colour":
             assert colour_named(scene.answers[0]) == scene.target.colour and len(scene.answers) == 1

@@ -172,6 +172,9 @@ _PLAIN_COLOURS = {"white", "yellow", "orange", "blue", "green", "red", "pink", "
 _PRINTED = ("eraser", "aa_battery")
 """Kinds printed in other colours over much of them (a paper sleeve, a wrapper with a band), whose
 colour is no one word: no colour query asks about them."""
+_MERGING = ("eraser", "lego_brick")
+"""Block-shaped kinds that packing stands side by side in a row, 1.5 mm apart: two read as one
+bigger block (two bricks as a plate), so no count query counts them."""
 _REGION_X = (-0.3, 0.3)
 _REGION_Y = (0.15, 0.72)
 """Where objects stand [m]: under the 3D grid (x -0.3 to 0.3, y 0.1 to 0.7), within the reach bounds."""
@@ -513,8 +516,11 @@ def _room(content: CatalogueKind, container: CatalogueKind) -> int:
 
 
 def _holders(target: CatalogueKind, knobs: TierKnobs, query_kind: str) -> list[str]:
-    """The containers the target may go in: those it fits (two or more of it, for a count),
-    and, in a tier that tilts, those it may tilt when there are any."""
+    """The containers the target may go in: those it fits (two or more of it, for a count, and
+    none for a kind whose objects merge when packed), and, in a tier that tilts, those it may
+    tilt when there are any."""
+    if query_kind == "count" and target.name in _MERGING:
+        return []
     kinds = [k for k in target.fits if query_kind != "count" or _room(target, CATALOGUE[k]) >= 2]
     tilting = [k for k in kinds if k in _TILTING]
     return tilting if knobs.tilt_deg[1] > 0 and tilting else kinds
@@ -523,7 +529,7 @@ def _holders(target: CatalogueKind, knobs: TierKnobs, query_kind: str) -> list[s
 def _target_kinds(query_kind: str, knobs: TierKnobs) -> list[CatalogueKind]:
     """The content kinds a target of ``query_kind`` may be: for a colour query, those of more
     than one plain colour (else the kind would tell the colour) that are not printed in others;
-    for a count, those two of which fit some container."""
+    else those with a container (:func:`_holders`)."""
     if query_kind == "colour":
         return [k for k in _CONTENTS if len(_colours(k, plain=True)) > 1 and k.name not in _PRINTED]
     return [k for k in _CONTENTS if _holders(k, knobs, query_kind)]
