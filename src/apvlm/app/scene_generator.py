@@ -43,7 +43,7 @@ import math
 import tomllib
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -195,7 +195,8 @@ _CONTAINERS = tuple(k for k in CATALOGUE.values() if k.role == "container")
 
 
 class GenerationError(ApvlmError):
-    """A tier's knobs gave no scene that passed its checks in :data:`MAX_ATTEMPTS` candidates."""
+    """A tier's knobs gave no scene that passed its checks in :data:`MAX_ATTEMPTS` candidates, or
+    a scene file as written would read back as another scene than the one checked."""
 
 
 @dataclass(frozen=True)
@@ -224,8 +225,8 @@ class Generation:
     """
 
     paths: tuple[Path, ...]
-    rejected: dict[str, int] = field(default_factory=dict)
-    manifest: Path | None = None
+    rejected: dict[str, int]
+    manifest: Path
 
 
 def scene_file_name(tier: str, number: int) -> str:
@@ -262,7 +263,8 @@ def generate_scenes(
     Raises:
         ConfigError: A bad count, seed or tier, or scene files already in ``out`` (without
             ``overwrite``).
-        GenerationError: A scene found no candidate passing its checks.
+        GenerationError: A scene found no candidate passing its checks (or, a bug, its file
+            would not read back as the scene checked).
         OSError: A file could not be written.
     """
     _tier(tier)  # a bad tier fails before anything is written
