@@ -49,3 +49,18 @@ def server():
     s = FakeOpenAI(models={"local-model"})
     yield s
     s.close()
+
+
+@pytest.fixture
+def bench_root(tmp_path, monkeypatch):
+    """An empty folder standing in for the packaged benchmark sets (``apvlm/benchsets``): write a
+    set into it (:func:`bench_set_files.write_set`) and its scenes load by name."""
+    from apvlm.app.jobs import scene_digest
+    from apvlm.core import bench_sets
+
+    root = tmp_path / "benchsets"
+    root.mkdir()
+    monkeypatch.setattr(bench_sets, "packaged_root", lambda: root)
+    scene_digest.cache_clear()  # digests are cached by name, and these names are the packaged set's
+    yield root
+    scene_digest.cache_clear()

@@ -42,6 +42,7 @@ from pydantic import (
 )
 
 from apvlm.core import grading
+from apvlm.core.bench_sets import bench_scene_file
 from apvlm.core.catalogue import CATALOGUE
 from apvlm.core.errors import SceneError
 from apvlm.core.scene_rules import SIZE_RANGE_M, layout_problem
@@ -61,6 +62,7 @@ __all__ = [
     "default_answers",
     "load_scene",
     "packaged_scenes",
+    "scene_file",
 ]
 
 ContainerKind = Literal["mug", "cup", "tin", "bowl"]
@@ -414,20 +416,36 @@ def packaged_scenes() -> dict[str, Path]:
     return {Path(str(p)).stem: Path(str(p)) for p in sorted(folder.iterdir(), key=str) if str(p).endswith(".toml")}
 
 
-def load_scene(name_or_path: str | Path) -> Scene:
-    """Load a packaged scene by name, or a scene file by path.
+def scene_file(name_or_path: str | Path) -> Path:
+    """The file a scene name stands for: a packaged scene's, a benchmark scene's (``SET/SCENE``,
+    its digest checked against its set's manifest: :mod:`apvlm.core.bench_sets`), or else the
+    path itself (``~`` expanded; it may not exist).
 
     Raises:
-        SceneError: Unknown name, unreadable file, bad TOML, or a field that fails validation.
+        SceneError: A benchmark scene that its set does not list, or whose file differs from
+            its digest.
     """
-    packaged = packaged_scenes()
     text = str(name_or_path)
+    packaged = packaged_scenes()
     if text in packaged:
-        path = packaged[text]
-    else:
-        path = Path(text).expanduser()
-        if not path.is_file():
-            raise SceneError(f"scene {text!r} is neither a packaged scene ({', '.join(packaged)}) nor an existing file")
+        return packaged[text]
+    return bench_scene_file(text) or Path(text).expanduser()
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """Load a packaged scene or a benchmark set's scene by name, or a scene file by path.
+
+    Raises:
+        SceneError: Unknown name, a benchmark scene refused by its set's manifest, unreadable
+            file, bad TOML, or a field that fails validation.
+    """
+    text = str(name_or_path)
+    path = scene_file(text)
+    if not path.is_file():
+        raise SceneError(
+            f"scene {text!r} is neither a packaged scene ({', '.join(packaged_scenes())}), "
+            "a benchmark scene (SET/SCENE) nor an existing file"
+        )
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except UnicodeDecodeError as error:
