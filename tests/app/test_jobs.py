@@ -7,8 +7,10 @@ import dataclasses
 import pytest
 
 from apvlm.app.jobs import Job, agent_settings, load_sweep_file, protocol_jobs
-from apvlm.core.errors import ConfigError
+from apvlm.cli.main import main
+from apvlm.core.errors import ConfigError, SceneError
 from apvlm.episode.loop import AgentConfig
+from bench_set_files import scene_text, write_set
 
 SWEEP = """
 scenes = ["tin_upright"]
@@ -95,3 +97,63 @@ def test_protocols_take_agent_settings_and_the_estimate_follows_the_budget():
     (m,) = estimate_cost(moves)
     (v,) = estimate_cost(verdicts)
     assert m.low_usd == v.low_usd and m.high_usd > v.high_usd  # one verdict and one policy call more per move budget
+
+
+def _bench_set(root):
+    return write_set(
+        root,
+        {
+            "easy-01": scene_text("tin_upright", name="easy-01"),
+            "easy-02": scene_text("golfball_mug", name="easy-02"),
+            "hard-01": scene_text("mug_inclined", name="hard-01"),
+        },
+    )
+
+
+def test_the_bench_protocol_runs_its_set_on_both_robots_beside_the_oracle_and_random(bench_root):
+    _bench_set(bench_root)
+    scenes = ["apvlm-bench-v1/easy-01", "apvlm-bench-v1/easy-02", "apvlm-bench-v1/hard-01"]
+    jobs = protocol_jobs("bench", vlm="openai:gpt-4o")
+    assert len(jobs) == 3 * 2 * 3  # scenes x robots x (the VLM, oracle, random), 3Dx, one trial
+    assert sorted({j.scene for j in jobs}) == scenes and {j.robot for j in jobs} == {"panda", "ur5e"}
+    assert {j.method for j in jobs} == {"3Dx"} and {j.seed for j in jobs} == {0}
+    assert {j.vlm for j in jobs} == {"openai:gpt-4o", "oracle", "random"}
+    cells = {(j.scene, j.robot, j.method) for j in jobs}
+    assert all(sum(1 for j in jobs if (j.scene, j.robot, j.method) == c) == 3 for c in cells)  # the same jobs thrice
+    assert len({j.key for j in jobs}) == len(jobs)
+
+    for spec in ("oracle", "random"):  # the VLM is a bound: run once, not twice
+        alone = protocol_jobs("bench", vlm=spec, trials=2, methods=["3Dx", "2DA"])
+        assert len(alone) == len(set(alone)) == 3 * 2 * 2 * 2 * 2
+        assert {j.vlm for j in alone} == {"oracle", "random"} and {j.method for j in alone} == {"3Dx", "2DA"}
+    # --methods replaces a paper protocol's methods too
+    assert {j.method for j in protocol_jobs("table1", vlm="oracle", methods=["3Dx"])} == {"3Dx"}
+    with pytest.raises(ConfigError, match="unknown method '4D'"):
+        protocol_jobs("bench", vlm="oracle", methods=["4D"])
+
+
+def test_a_sweep_file_may_name_a_set_for_all_its_scenes(bench_root, tmp_path):
+    _bench_set(bench_root)
+    path = tmp_path / "sweep.toml"
+    path.write_text('scenes = ["apvlm-bench-v1", "tin_upright"]\nmethods = ["3Dx"]\n')
+    jobs = load_sweep_file(path).jobs()
+    assert [j.scene for j in jobs] == [
+        "apvlm-bench-v1/easy-01",
+        "apvlm-bench-v1/easy-02",
+        "apvlm-bench-v1/hard-01",
+        "tin_upright",
+    ]
+
+
+def test_the_bench_protocol_refuses_an_edited_set_and_lists_its_episodes(bench_root, tmp_path, capsys):
+    folder = _bench_set(bench_root)
+    out = tmp_path / "out"
+    assert main(["eval", "--protocol", "bench", "--dry-run", "--methods", "3Dx", "2DA", "--out", str(out)]) == 0
+    captured = capsys.readouterr()
+    assert "apvlm eval --dry-run: 24 episodes, 0 already done" in captured.out  # 3 scenes x 2 robots x 2 x 2
+    (folder / "hard-01.toml").write_text((folder / "hard-01.toml").read_text() + "\n# edited\n")
+    with pytest.raises(SceneError, match="^benchmark set apvlm-bench-v1: hard-01.toml differs from its digest"):
+        protocol_jobs("bench", vlm="oracle")
+    assert main(["eval", "--protocol", "bench", "--dry-run", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 2 and err[1].startswith("apvlm: error: benchmark set apvlm-bench-v1: hard-01.toml differs")

@@ -13,6 +13,7 @@ from apvlm.core.errors import ConfigError
 from apvlm.records.results import ResultsFile, ResultsLine
 from apvlm.records.version import SCHEMA_VERSION
 from apvlm.viewer import write_sweep_page
+from bench_set_files import scene_text, write_set
 
 
 def _line(
@@ -259,14 +260,17 @@ def test_an_unknown_tlp_convention_is_a_config_error(tmp_path):
 # so the plots and sweep.html of a default `apvlm eval` were never written.
 @pytest.mark.slow
 @pytest.mark.parametrize("protocol", sorted(PROTOCOLS))
-def test_every_protocol_reports_perfect_and_zero_cells_at_its_default_trials(protocol, tmp_path):
+def test_every_protocol_reports_perfect_and_zero_cells_at_its_default_trials(protocol, tmp_path, request):
+    if protocol == "bench":  # a set of the test's own stands in for the packaged one
+        scenes = {f"{t}-01": scene_text("tin_upright", name=f"{t}-01") for t in ("easy", "hard")}
+        write_set(request.getfixturevalue("bench_root"), scenes)
     spec = PROTOCOLS[protocol]
     jobs = protocol_jobs(protocol, vlm="oracle")  # the protocol's default trials
-    cells = sorted({(j.scene, j.method) for j in jobs})
+    cells = sorted({(j.scene, j.robot, j.vlm, j.method) for j in jobs})
     kind = {cell: ("perfect", "zero", "partial")[i % 3] for i, cell in enumerate(cells)}
     results = ResultsFile(tmp_path / "results.jsonl")
     for job in jobs:
-        cell = kind[(job.scene, job.method)]
+        cell = kind[(job.scene, job.robot, job.vlm, job.method)]
         success = cell == "perfect" or (cell == "partial" and job.seed % 2 == 0)
         results.append(_line(job.key, method=job.method, success=success, tlp=1.0, oe_deg=5.0, wall=1.0, job=job))
 
@@ -275,7 +279,7 @@ def test_every_protocol_reports_perfect_and_zero_cells_at_its_default_trials(pro
 
     assert len(jobs) == len(cells) * spec["trials"]
     with open(written["csv"], encoding="utf-8") as file:
-        rows = {(r["scene"], r["method"]): r for r in csv.DictReader(file)}
+        rows = {(r["scene"], r["robot"], r["vlm"], r["method"]): r for r in csv.DictReader(file)}
     assert set(rows) == set(cells)
     for cell, row in rows.items():
         assert int(row["n"]) == spec["trials"]

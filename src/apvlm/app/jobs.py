@@ -12,12 +12,21 @@ Protocols (the paper's designs, with the VLM the user gives):
 - ``exp2`` (Exp2): the Panda, the three Exp2 scenes (``golfball_mug``, ``strawberry_cup``,
   ``lego_cup_inclined``), AP-VLM with 3Dx against TGCSR, five trials each: 30 episodes.
 
+And the benchmark, ours:
+
+- ``bench``: every scene of the benchmark set ``apvlm-bench-v1`` (:mod:`apvlm.core.bench_sets`)
+  on the Panda and the UR5e, with 3Dx, one trial each; and the same jobs with the ground-truth
+  policies ``oracle`` and ``random`` (the ceiling and the floor the report sets beside the VLM;
+  run once when the VLM is one of them).
+
+Every protocol's methods can be replaced (``methods=``, ``apvlm eval --methods``).
+
 Trial ``i`` runs with seed ``base_seed + i``: the scene's jitter and, for models that sample,
 the sampling seed.
 
 A sweep file (TOML) spans any grid::
 
-    scenes = ["mug_inclined", "my_scene.toml"]
+    scenes = ["mug_inclined", "my_scene.toml"]  # or a benchmark set's name: all its scenes
     robots = ["panda", "ur5e"]            # optional (default panda): apvlm.app.worlds.ROBOTS
     methods = ["3Dx", "3DD", "TGCSR"]     # apvlm.methods.registry: action spaces and baselines
     vlms = ["oracle", "openai:gpt-4o"]
@@ -46,8 +55,9 @@ from typing import Any, TypedDict
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
 
 from apvlm.app.worlds import ROBOTS
+from apvlm.core.bench_sets import bench_sets, set_scenes
 from apvlm.core.errors import ConfigError
-from apvlm.core.scene import packaged_scenes
+from apvlm.core.scene import scene_file
 from apvlm.core.text import not_utf8
 from apvlm.episode.loop import AGENT_MODES, AgentConfig, AgentMode, agent_mode
 from apvlm.methods.registry import REGISTRY, Registry
@@ -146,22 +156,35 @@ class Job:
 
 @functools.lru_cache(maxsize=256)
 def scene_digest(scene: str) -> str:
-    """First 8 hex digits of the sha256 of a scene's file (packaged name or path); ``missing`` if none."""
-    packaged = packaged_scenes()
-    path = packaged.get(scene, Path(scene).expanduser())
+    """First 8 hex digits of the sha256 of a scene's file (packaged name, benchmark scene name or
+    path: :func:`apvlm.core.scene.scene_file`); ``missing`` if none.
+
+    Raises:
+        SceneError: A benchmark scene its set's manifest refuses (:mod:`apvlm.core.bench_sets`).
+    """
     try:
-        return hashlib.sha256(path.read_bytes()).hexdigest()[:8]
+        return hashlib.sha256(scene_file(scene).read_bytes()).hexdigest()[:8]
     except OSError:
         return "missing"
 
 
 class ProtocolSpec(TypedDict):
-    """One paper protocol: the grid it runs, with the VLM the user gives."""
+    """One protocol: the grid it runs, with the VLM the user gives.
+
+    Attributes:
+        robots: The robots.
+        scenes: Scene names, or a benchmark set's name standing for all its scenes (:func:`sweep_jobs`).
+        methods: The methods by default.
+        trials: Trials per cell by default.
+        bounds: The ground-truth policies that run the same jobs beside the VLM (the ceiling and
+            the floor of a benchmark), none for the paper's protocols.
+    """
 
     robots: list[str]
     scenes: list[str]
     methods: list[str]
     trials: int
+    bounds: list[str]
 
 
 PROTOCOLS: dict[str, ProtocolSpec] = {
@@ -170,12 +193,21 @@ PROTOCOLS: dict[str, ProtocolSpec] = {
         "scenes": ["tin_upright", "mug_inclined"],
         "methods": list(REGISTRY.names_of("ap-vlm")),
         "trials": 10,
+        "bounds": [],
     },
     "exp2": {
         "robots": ["panda"],
         "scenes": ["golfball_mug", "strawberry_cup", "lego_cup_inclined"],
         "methods": ["3Dx", "TGCSR"],
         "trials": 5,
+        "bounds": [],
+    },
+    "bench": {
+        "robots": ["panda", "ur5e"],
+        "scenes": ["apvlm-bench-v1"],
+        "methods": ["3Dx"],
+        "trials": 1,
+        "bounds": list(REGISTRY.policy_names),
     },
 }
 
@@ -261,11 +293,15 @@ def sweep_jobs(
 ) -> list[Job]:
     """The full grid, in a stable order (scene, robot, method, vlm, mode, trial).
 
+    A scene that names a benchmark set (:func:`apvlm.core.bench_sets.bench_sets`) stands for
+    all its scenes, in its order (:func:`~apvlm.core.bench_sets.set_scenes` checks them).
     ``llm`` applies to the jobs of methods that take a language model (TGCSR) only; ``agent``
     (AgentConfig field -> value, :func:`agent_settings`) to every job.
     """
     takes_llm = {m: registry.method(m).takes_llm for m in methods}
     settings = agent_settings(agent)
+    sets = bench_sets()
+    scenes = [name for s in scenes for name in (set_scenes(s) if s in sets else [s])]
     return [
         Job(
             scene=s,
@@ -295,16 +331,32 @@ def protocol_jobs(
     llm: str | None = None,
     modes: Sequence[AgentMode] = ("two-call",),
     agent: dict[str, Any] | AgentSettings | None = None,
+    methods: Sequence[str] | None = None,
 ) -> list[Job]:
-    """The jobs of a paper protocol (see the module docs), with ``agent`` settings over the defaults."""
+    """The jobs of a protocol (see the module docs), with ``agent`` settings over the defaults.
+
+    Args:
+        name: The protocol (:data:`PROTOCOLS`).
+        vlm: The VLM; the protocol's bounds run beside it (once, when it is one of them).
+        trials: Trials per cell (default: the protocol's).
+        base_seed: The first trial's seed.
+        llm: TGCSR's language model, when not the VLM.
+        modes: The agent's modes.
+        agent: AgentConfig field -> value (:func:`agent_settings`).
+        methods: The methods (default: the protocol's).
+
+    Raises:
+        ConfigError: An unknown protocol or method.
+        SceneError: A benchmark set that is not there, or whose manifest refuses a scene.
+    """
     if name not in PROTOCOLS:
         raise ConfigError(f"unknown protocol {name!r}; choose one of {sorted(PROTOCOLS)}")
     p = PROTOCOLS[name]
     return sweep_jobs(
         scenes=p["scenes"],
         robots=p["robots"],
-        methods=p["methods"],
-        vlms=[vlm],
+        methods=p["methods"] if methods is None else methods,
+        vlms=list(dict.fromkeys([vlm, *p["bounds"]])),
         trials=trials if trials is not None else p["trials"],
         base_seed=base_seed,
         llm=llm,

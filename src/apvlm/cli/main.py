@@ -223,6 +223,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             llm=args.llm,
             modes=[mode] if mode else ["two-call"],
             agent=agent,
+            methods=args.methods,
         )
     else:
         spec = load_sweep_file(args.sweep)
@@ -230,6 +231,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             k: v
             for k, v in (
                 ("vlms", [args.vlm] if args.vlm else None),
+                ("methods", args.methods),
                 ("trials", args.trials),
                 ("llm", args.llm),
                 ("modes", [mode] if mode else None),
@@ -638,12 +640,23 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
 
 
 def _eval_arguments(ev: argparse.ArgumentParser) -> None:
-    ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
+    ev.add_argument(
+        "--protocol",
+        choices=["table1", "exp2", "bench"],
+        help="the paper's Table I or Exp2 design, or the benchmark apvlm-bench-v1 (on panda and ur5e, beside "
+        "the oracle ceiling and the random floor)",
+    )
     ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
     ev.add_argument(
         "--vlm",
         help="VLM spec, e.g. openai:gpt-4o (default for protocols: the ground-truth oracle, an upper bound, "
         "with a notice; overrides a sweep file's vlms)",
+    )
+    ev.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="METHOD",
+        help="the methods to run, e.g. 3Dx 2DA TGCSR (overrides the protocol's, for bench 3Dx, or the sweep file's)",
     )
     ev.add_argument("--llm", help="TGCSR's language model (default: the VLM)")
     _add_client_arguments(ev)
