@@ -18,6 +18,11 @@ method, every column of the paper's Table I with the paper's number beside ours:
 - Ours only: VLM calls, re-asks (calls that are not iterations), tokens, cost and wall time per
   episode (means).
 
+When the episodes' scenes have tiers (a benchmark set's, ``apvlm eval --protocol bench``), a
+benchmark table comes first: per tier, robot and method, the VLM's SR beside the oracle's and
+the random policy's and the scenes' mean difficulty (:mod:`apvlm.app.bench_table`), also in
+``bench.csv`` and a plot.
+
 Each table's header states what ran (robot, VLM and its sampling, the iteration budget, the
 TLP convention, the reference view) and each column's footnote names where our definition differs from the paper's;
 the definitions are in docs/metrics.md.
@@ -35,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from apvlm.app.bench_table import bench_markdown, bench_plots, bench_rows, write_bench_csv
 from apvlm.core.errors import ConfigError
 from apvlm.core.files import write_atomic
 from apvlm.core.geometry import look_down_rotation, rotation_angle
@@ -211,12 +217,6 @@ def _scene_rank(scene: str) -> tuple[int, str]:
     return (order.index(scene) if scene in order else len(order), scene)
 
 
-def _settings_text(line: ResultsLine) -> str:
-    """The job's non-default agent settings, e.g. ``budget=verdicts`` ('' for the defaults)."""
-    settings = line.job.get("agent") or {}
-    return ", ".join(f"{k}={v}" for k, v in sorted(settings.items()))
-
-
 def _robot_text(line: ResultsLine) -> str:
     hw = line.hardware
     if hw is None:
@@ -243,13 +243,13 @@ def report_rows(lines: list[ResultsLine], *, tlp: str = "ready", reference: str 
     """
     groups = summarise(
         lines,
-        lambda r: (str(r.robot), str(r.vlm), r.mode, _settings_text(r), r.scene, r.method),
+        lambda r: (str(r.robot), str(r.vlm), r.mode, r.agent_text, r.scene, r.method),
         tlp=tlp,
         reference=reference,
     )
     lines_of: dict[tuple[str, ...], list[ResultsLine]] = defaultdict(list)
     for r in lines:
-        lines_of[(str(r.robot), str(r.vlm), r.mode, _settings_text(r), r.scene, r.method)].append(r)
+        lines_of[(str(r.robot), str(r.vlm), r.mode, r.agent_text, r.scene, r.method)].append(r)
     rows = []
     for g in groups:
         robot, vlm, mode, settings, scene, method = g.key
@@ -369,7 +369,14 @@ def _doc_link(folder: Path) -> str:
 
 
 def _markdown(
-    rows: list[dict[str, Any]], *, source: str, folder: Path, lines: list[ResultsLine], tlp: str, reference: str
+    rows: list[dict[str, Any]],
+    *,
+    source: str,
+    folder: Path,
+    lines: list[ResultsLine],
+    tlp: str,
+    reference: str,
+    bench: str = "",
 ) -> str:
     notes = footnotes(tlp, reference)
     doc = _doc_link(folder)
@@ -390,9 +397,11 @@ def _markdown(
         "orientation; see the OE footnote).",
         "- **OSR**: the paper's 3DxN Scene 1 count is 11 of 10 trials, as printed; it is flagged `!`.\n",
     ]
+    if bench:
+        out.append(bench)
     by_group: dict[tuple[str, str, str, str], list[ResultsLine]] = defaultdict(list)
     for line in lines:
-        by_group[(str(line.robot), str(line.vlm), line.mode, _settings_text(line))].append(line)
+        by_group[(str(line.robot), str(line.vlm), line.mode, line.agent_text)].append(line)
     for (robot, vlm, mode, settings), group in _groups(rows).items():
         members = by_group[(robot, vlm, mode, settings)]
         ran_on = "; ".join(sorted({g for r in group for g in r["ran_on"].split("; ")}))
@@ -569,18 +578,19 @@ def _plots(rows: list[dict[str, Any]], out: Path) -> list[Path]:
 def write_report(
     folder: str | Path, *, tlp: str = "ready", reference: str = "best-view"
 ) -> dict[str, Path | list[Path]]:
-    """Write ``summary.md``, ``summary.csv``, ``summary.tex`` and the plots into ``folder``.
+    """Write ``summary.md``, ``summary.csv``, ``summary.tex`` and the plots into ``folder``; and
+    ``bench.csv`` with its plot when the episodes' scenes have tiers (:mod:`apvlm.app.bench_table`).
 
-    Args:
-        folder: The sweep folder (``results.jsonl``).
-        tlp: The TLP convention, ``ready`` (the paper's) or ``home``.
-        reference: The reference view of PE, OE and OSR, ``best-view`` (derived) or ``goal``.
+        Args:
+            folder: The sweep folder (``results.jsonl``).
+            tlp: The TLP convention, ``ready`` (the paper's) or ``home``.
+            reference: The reference view of PE, OE and OSR, ``best-view`` (derived) or ``goal``.
 
-    Raises:
-        ConfigError: The folder holds no ``results.jsonl`` with episodes, or ``tlp`` or
-            ``reference`` is not a convention.
-        RecordVersionError: A line of ``results.jsonl`` was written in another schema version
-            (unreadable lines are skipped: :meth:`~apvlm.records.results.ResultsFile.read`).
+        Raises:
+            ConfigError: The folder holds no ``results.jsonl`` with episodes, or ``tlp`` or
+                ``reference`` is not a convention.
+            RecordVersionError: A line of ``results.jsonl`` was written in another schema version
+                (unreadable lines are skipped: :meth:`~apvlm.records.results.ResultsFile.read`).
     """
     folder = Path(folder)
     if tlp not in TLP_CONVENTIONS:
@@ -590,10 +600,18 @@ def write_report(
     if not lines:
         raise ConfigError(f"{folder / 'results.jsonl'} holds no episodes; run `apvlm eval --out {folder}` first")
     rows = report_rows(lines, tlp=tlp, reference=reference)
+    bench, left_out = bench_rows(lines, method_rank=_method_rank)
     md = folder / "summary.md"
-    write_atomic(
-        md, _markdown(rows, source=str(folder / RESULTS_FILE), folder=folder, lines=lines, tlp=tlp, reference=reference)
+    text = _markdown(
+        rows,
+        source=str(folder / RESULTS_FILE),
+        folder=folder,
+        lines=lines,
+        tlp=tlp,
+        reference=reference,
+        bench=bench_markdown(bench, left_out, lines=lines),
     )
+    write_atomic(md, text)
     csv_path = folder / "summary.csv"
     table = io.StringIO()
     writer = csv.DictWriter(table, fieldnames=list(rows[0]))
@@ -603,4 +621,9 @@ def write_report(
     tex = folder / "summary.tex"
     write_atomic(tex, _latex(rows, tlp=tlp, reference=reference))
     plots = _plots(rows, folder)
-    return {"markdown": md, "csv": csv_path, "latex": tex, "plots": plots}
+    written: dict[str, Path | list[Path]] = {"markdown": md, "csv": csv_path, "latex": tex}
+    if bench:
+        written["bench"] = folder / "bench.csv"
+        write_bench_csv(bench, folder / "bench.csv")
+        plots += bench_plots(bench, folder)
+    return {**written, "plots": plots}

@@ -62,6 +62,12 @@ class ResultsLine(EpisodeSummary):
         summary = {name: getattr(record, name) for name in EpisodeSummary.model_fields}
         return cls(**summary, key=key, method=method, job=job, episode_dir=episode_dir, n_steps=len(record.steps))
 
+    @property
+    def agent_text(self) -> str:
+        """The job's agent settings that differ from the defaults, e.g. ``budget=verdicts`` ('' for none)."""
+        settings = self.job.get("agent") or {}
+        return ", ".join(f"{k}={v}" for k, v in sorted(settings.items()))
+
     def to_line(self) -> str:
         """The line as written: compact JSON with sorted keys."""
         return json.dumps(self.model_dump(mode="json"), separators=(",", ":"), sort_keys=True)
