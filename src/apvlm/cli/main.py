@@ -38,11 +38,20 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
         print(printable(f"{args.check}: ok ({scene.name}: {len(scene.objects)} objects, target {scene.target.name!r})"))
         return 0
     if args.render:
-        from apvlm.app.scene_renders import render_scenes
+        from apvlm.app.scene_renders import render_scenes, render_set
 
-        for line in render_scenes(Path(args.render), robot=args.robot):
+        out = Path(args.render)
+        lines = render_set(out, args.set, robot=args.robot) if args.set else render_scenes(out, robot=args.robot)
+        for line in lines:
             print(printable(line))
-        print(printable(f"images written under {Path(args.render).resolve()}"))
+        print(printable(f"images written under {out.resolve()}"))
+        return 0
+    if args.set:
+        from apvlm.core.bench_sets import set_scenes
+
+        for name in set_scenes(args.set):
+            scene = load_scene(name)
+            print(printable(f"{name:24s} {scene.tier or '-':6s} {scene.query}"))
         return 0
     for name in packaged_scenes():
         scene = load_scene(name)
@@ -291,7 +300,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         written = write_report(args.out, tlp=args.tlp, reference=args.reference)
         print(
             printable(
-                f"apvlm eval: summary in {written['markdown']} and {written['csv']}; "
+                f"apvlm eval: summary in {written['markdown']} and {written['csv']}"
+                + (f", the benchmark table in {written['bench']}" if "bench" in written else "")
+                + "; "
                 f"browse it in {write_sweep_page(args.out, tlp=args.tlp, reference=args.reference)}"
             )
         )
@@ -339,8 +350,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
     for reason in results.read().skipped:
         print(printable(f"apvlm report: warning: skipped {results.path} {reason}"), file=sys.stderr)
     written = write_report(folder, tlp=args.tlp, reference=args.reference)
-    for kind in ("markdown", "csv", "latex"):
-        print(printable(f"{kind}: {written[kind]}"))
+    for kind in ("markdown", "csv", "latex", "bench"):
+        if kind in written:
+            print(printable(f"{kind}: {written[kind]}"))
     plots = written["plots"]  # typed Path | list[Path] like every entry; "plots" is the list
     for plot in plots if isinstance(plots, list) else [plots]:
         print(printable(f"plot: {plot}"))
@@ -599,7 +611,15 @@ def _scenes_arguments(scenes: argparse.ArgumentParser) -> None:
     from apvlm.app.worlds import ROBOTS
 
     scenes.add_argument("--check", metavar="FILE", help="validate this scene file (or packaged name)")
-    scenes.add_argument("--render", metavar="DIR", help="render every scene from home, goal and the side")
+    scenes.add_argument(
+        "--render",
+        metavar="DIR",
+        help="render every scene from home, goal and the side; with --set, the set's contact sheets: home and "
+        "best view of each scene, one image per tier",
+    )
+    scenes.add_argument(
+        "--set", metavar="NAME", help="a benchmark set, e.g. apvlm-bench-v1: list its scenes, or render them"
+    )
     scenes.add_argument("--robot", choices=ROBOTS, default="panda")
     scenes.set_defaults(func=_cmd_scenes)
 
@@ -715,7 +735,7 @@ def _calibrate_arguments(calibrate: argparse.ArgumentParser) -> None:
 
 
 _COMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None]], ...] = (
-    ("scenes", "list the packaged scenes, or validate a scene file", _scenes_arguments),
+    ("scenes", "list the packaged scenes or a benchmark set's, validate a scene file, render them", _scenes_arguments),
     ("overlay", "draw the AP-VLM grid on your own photograph of the marker table", _overlay_arguments),
     ("run", "run one episode", _run_arguments),
     ("eval", "run a paper protocol or a sweep file, resumably", _eval_arguments),
