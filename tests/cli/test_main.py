@@ -7,6 +7,7 @@ import pytest
 
 from apvlm.cli.main import main
 from apvlm.episode.loop import AgentConfig
+from bench_set_files import scene_text, write_set
 
 AGENT_FIELDS = {f.name for f in dataclasses.fields(AgentConfig)}
 
@@ -190,6 +191,33 @@ def test_scenes_check_names_the_field_of_a_scene_that_cannot_be(tmp_path, capsys
     assert (
         err.startswith(f"apvlm: error: scene {path}: objects[0].pos: 5.83 m from the robot's base")
         and err.count("\n") == 1
+    )
+
+
+def test_scenes_lists_and_checks_a_sets_scenes_and_refuses_an_edited_one(bench_root, capsys):
+    folder = write_set(
+        bench_root,
+        {
+            "easy-01": scene_text("tin_upright", name="easy-01", fields='tier = "easy"\n'),
+            "hard-01": scene_text("mug_inclined", name="hard-01", fields='tier = "hard"\n'),
+        },
+    )
+    assert main(["scenes", "--set", "apvlm-bench-v1"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        f"{'apvlm-bench-v1/easy-01':24s} easy   What is inside the tin?",
+        f"{'apvlm-bench-v1/hard-01':24s} hard   What is inside the mug?",
+    ]
+    assert main(["scenes", "--check", "apvlm-bench-v1/hard-01"]) == 0
+    assert capsys.readouterr().out == "apvlm-bench-v1/hard-01: ok (hard-01: 3 objects, target 'ball')\n"
+    (folder / "hard-01.toml").write_text(scene_text("mug_inclined", name="hard-01"))  # its tier taken out
+    for argv in (["scenes", "--set", "apvlm-bench-v1"], ["scenes", "--check", "apvlm-bench-v1/hard-01"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.startswith("apvlm: error: benchmark set apvlm-bench-v1: hard-01.toml differs from its digest")
+        assert err.count("\n") == 1
+    assert main(["scenes", "--set", "apvlm-bench-v2"]) == 2
+    assert (
+        capsys.readouterr().err == "apvlm: error: no benchmark set 'apvlm-bench-v2'; the sets are ['apvlm-bench-v1']\n"
     )
 
 
