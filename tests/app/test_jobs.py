@@ -111,6 +111,10 @@ def _bench_set(root):
 
 
 def test_the_bench_protocol_runs_its_set_on_both_robots_beside_the_oracle_and_random(bench_root):
+    with pytest.raises(
+        SceneError, match=r"^protocol bench: no benchmark set 'apvlm-bench-v1' is installed \(the sets: none\)$"
+    ):
+        protocol_jobs("bench", vlm="oracle")
     _bench_set(bench_root)
     scenes = ["apvlm-bench-v1/easy-01", "apvlm-bench-v1/easy-02", "apvlm-bench-v1/hard-01"]
     jobs = protocol_jobs("bench", vlm="openai:gpt-4o")

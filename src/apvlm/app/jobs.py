@@ -56,8 +56,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationIn
 
 from apvlm.app.worlds import ROBOTS
 from apvlm.core.bench_sets import bench_sets, set_scenes
-from apvlm.core.errors import ConfigError
-from apvlm.core.scene import scene_file
+from apvlm.core.errors import ConfigError, SceneError
+from apvlm.core.scene import packaged_scenes, scene_file
 from apvlm.core.text import not_utf8
 from apvlm.episode.loop import AGENT_MODES, AgentConfig, AgentMode, agent_mode
 from apvlm.methods.registry import REGISTRY, Registry
@@ -347,11 +347,17 @@ def protocol_jobs(
 
     Raises:
         ConfigError: An unknown protocol or method.
-        SceneError: A benchmark set that is not there, or whose manifest refuses a scene.
+        SceneError: The protocol's benchmark set is not installed, or its manifest refuses a scene.
     """
     if name not in PROTOCOLS:
         raise ConfigError(f"unknown protocol {name!r}; choose one of {sorted(PROTOCOLS)}")
     p = PROTOCOLS[name]
+    sets = bench_sets()
+    for scene in p["scenes"]:
+        if scene not in sets and scene not in packaged_scenes():  # an installation without the set's files
+            raise SceneError(
+                f"protocol {name}: no benchmark set {scene!r} is installed (the sets: {sorted(sets) or 'none'})"
+            )
     return sweep_jobs(
         scenes=p["scenes"],
         robots=p["robots"],
