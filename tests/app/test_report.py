@@ -262,7 +262,9 @@ def test_an_unknown_tlp_convention_is_a_config_error(tmp_path):
 @pytest.mark.parametrize("protocol", sorted(PROTOCOLS))
 def test_every_protocol_reports_perfect_and_zero_cells_at_its_default_trials(protocol, tmp_path, request):
     if protocol == "bench":  # a set of the test's own stands in for the packaged one
-        scenes = {f"{t}-01": scene_text("tin_upright", name=f"{t}-01") for t in ("easy", "hard")}
+        scenes = {
+            f"{t}-01": scene_text("tin_upright", name=f"{t}-01", fields=f'tier = "{t}"\n') for t in ("easy", "hard")
+        }
         write_set(request.getfixturevalue("bench_root"), scenes)
     spec = PROTOCOLS[protocol]
     jobs = protocol_jobs(protocol, vlm="oracle")  # the protocol's default trials
@@ -289,7 +291,9 @@ def test_every_protocol_reports_perfect_and_zero_cells_at_its_default_trials(pro
             assert float(row["sr"]) == float(row["sr_lo"]) == 0.0, cell
         assert 0.0 <= float(row["sr_lo"]) <= float(row["sr"]) <= float(row["sr_hi"]) <= 1.0, cell
     plots = written["plots"]
-    assert isinstance(plots, list) and {p.name.split("_")[1] for p in plots} == {"sr", "tlp", "steps"}
+    kinds = {"sr", "tlp", "steps"} | ({"bench"} if protocol == "bench" else set())  # a tiered set's table and plot
+    assert isinstance(plots, list) and {p.name.split("_")[1] for p in plots} == kinds
+    assert ("bench" in written) == (protocol == "bench")
     assert all(p.stat().st_size > 0 for p in plots)
     html = page.read_text(encoding="utf-8")
     assert page.name == "sweep.html" and "100 %" in html and "0 %" in html
