@@ -40,11 +40,20 @@ def _cmd_scenes(args: argparse.Namespace) -> int:
     if args.generate is not None:
         return _generate_scenes(args)
     if args.render:
-        from apvlm.app.scene_renders import render_scenes
+        from apvlm.app.scene_renders import render_scenes, render_set
 
-        for line in render_scenes(Path(args.render), robot=args.robot):
+        out = Path(args.render)
+        lines = render_set(out, args.set, robot=args.robot) if args.set else render_scenes(out, robot=args.robot)
+        for line in lines:
             print(printable(line))
-        print(printable(f"images written under {Path(args.render).resolve()}"))
+        print(printable(f"images written under {out.resolve()}"))
+        return 0
+    if args.set:
+        from apvlm.core.bench_sets import set_scenes
+
+        for name in set_scenes(args.set):
+            scene = load_scene(name)
+            print(printable(f"{name:24s} {scene.tier or '-':6s} {scene.query}"))
         return 0
     for name in packaged_scenes():
         scene = load_scene(name)
@@ -245,6 +254,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             llm=args.llm,
             modes=[mode] if mode else ["two-call"],
             agent=agent,
+            methods=args.methods,
         )
     else:
         spec = load_sweep_file(args.sweep)
@@ -252,6 +262,7 @@ def _cmd_eval(args: argparse.Namespace) -> int:
             k: v
             for k, v in (
                 ("vlms", [args.vlm] if args.vlm else None),
+                ("methods", args.methods),
                 ("trials", args.trials),
                 ("llm", args.llm),
                 ("modes", [mode] if mode else None),
@@ -311,7 +322,9 @@ def _cmd_eval(args: argparse.Namespace) -> int:
         written = write_report(args.out, tlp=args.tlp, reference=args.reference)
         print(
             printable(
-                f"apvlm eval: summary in {written['markdown']} and {written['csv']}; "
+                f"apvlm eval: summary in {written['markdown']} and {written['csv']}"
+                + (f", the benchmark table in {written['bench']}" if "bench" in written else "")
+                + "; "
                 f"browse it in {write_sweep_page(args.out, tlp=args.tlp, reference=args.reference)}"
             )
         )
@@ -359,8 +372,9 @@ def _cmd_report(args: argparse.Namespace) -> int:
     for reason in results.read().skipped:
         print(printable(f"apvlm report: warning: skipped {results.path} {reason}"), file=sys.stderr)
     written = write_report(folder, tlp=args.tlp, reference=args.reference)
-    for kind in ("markdown", "csv", "latex"):
-        print(printable(f"{kind}: {written[kind]}"))
+    for kind in ("markdown", "csv", "latex", "bench"):
+        if kind in written:
+            print(printable(f"{kind}: {written[kind]}"))
     plots = written["plots"]  # typed Path | list[Path] like every entry; "plots" is the list
     for plot in plots if isinstance(plots, list) else [plots]:
         print(printable(f"plot: {plot}"))
@@ -620,7 +634,15 @@ def _scenes_arguments(scenes: argparse.ArgumentParser) -> None:
     from apvlm.core.scene import TIERS
 
     scenes.add_argument("--check", metavar="FILE", help="validate this scene file (or packaged name)")
-    scenes.add_argument("--render", metavar="DIR", help="render every scene from home, goal and the side")
+    scenes.add_argument(
+        "--render",
+        metavar="DIR",
+        help="render every scene from home, goal and the side; with --set, the set's contact sheets: home and "
+        "best view of each scene, one image per tier",
+    )
+    scenes.add_argument(
+        "--set", metavar="NAME", help="a benchmark set, e.g. apvlm-bench-v1: list its scenes, or render them"
+    )
     scenes.add_argument("--robot", choices=ROBOTS, default="panda")
     scenes.add_argument(
         "--generate",
@@ -674,12 +696,23 @@ def _run_arguments(run: argparse.ArgumentParser) -> None:
 
 
 def _eval_arguments(ev: argparse.ArgumentParser) -> None:
-    ev.add_argument("--protocol", choices=["table1", "exp2"], help="the paper's Table I or Exp2 design")
+    ev.add_argument(
+        "--protocol",
+        choices=["table1", "exp2", "bench"],
+        help="the paper's Table I or Exp2 design, or the benchmark apvlm-bench-v1 (on panda and ur5e, beside "
+        "the oracle ceiling and the random floor)",
+    )
     ev.add_argument("--sweep", metavar="FILE", help="a sweep file (TOML): scenes x robots x methods x vlms x trials")
     ev.add_argument(
         "--vlm",
         help="VLM spec, e.g. openai:gpt-4o (default for protocols: the ground-truth oracle, an upper bound, "
         "with a notice; overrides a sweep file's vlms)",
+    )
+    ev.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="METHOD",
+        help="the methods to run, e.g. 3Dx 2DA TGCSR (overrides the protocol's, for bench 3Dx, or the sweep file's)",
     )
     ev.add_argument("--llm", help="TGCSR's language model (default: the VLM)")
     _add_client_arguments(ev)
@@ -738,7 +771,11 @@ def _calibrate_arguments(calibrate: argparse.ArgumentParser) -> None:
 
 
 _COMMANDS: tuple[tuple[str, str, Callable[[argparse.ArgumentParser], None]], ...] = (
-    ("scenes", "list the packaged scenes, validate a scene file, or generate checked scenes", _scenes_arguments),
+    (
+        "scenes",
+        "list the packaged scenes or a benchmark set's, validate, render, or generate checked scenes",
+        _scenes_arguments,
+    ),
     ("overlay", "draw the AP-VLM grid on your own photograph of the marker table", _overlay_arguments),
     ("run", "run one episode", _run_arguments),
     ("eval", "run a paper protocol or a sweep file, resumably", _eval_arguments),
