@@ -1,15 +1,15 @@
 """Small benchmark sets of the tests' own: scene files in a set's folder and its ``MANIFEST.sha256``,
-written as a generated set is (``sha256sum``'s format, sorted by file name)."""
+written as a generated set is (:func:`apvlm.core.bench_sets.write_manifest`)."""
 
 from __future__ import annotations
 
-import hashlib
 import re
 from pathlib import Path
 
+from apvlm.core.bench_sets import write_manifest
 from apvlm.core.scene import packaged_scenes
 
-__all__ = ["scene_text", "write_manifest", "write_set"]
+__all__ = ["scene_text", "write_set"]
 
 
 def scene_text(packaged: str, *, name: str, fields: str = "") -> str:
@@ -17,14 +17,6 @@ def scene_text(packaged: str, *, name: str, fields: str = "") -> str:
     text = packaged_scenes()[packaged].read_text(encoding="utf-8")
     text = re.sub(r'(?m)^name = ".*"$', f'name = "{name}"', text, count=1)
     return fields + text
-
-
-def write_manifest(folder: Path) -> Path:
-    """``folder``'s ``MANIFEST.sha256`` over its scene files, as ``sha256sum *.toml`` writes it."""
-    lines = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}\n" for p in sorted(folder.glob("*.toml"))]
-    path = folder / "MANIFEST.sha256"
-    path.write_text("".join(lines), encoding="utf-8")
-    return path
 
 
 def write_set(root: Path, scenes: dict[str, str], *, name: str = "apvlm-bench-v1") -> Path:

@@ -11,10 +11,11 @@ import pytest
 from apvlm.app.bench_table import bench_markdown, bench_rows
 from apvlm.app.jobs import Job, protocol_jobs
 from apvlm.app.report import write_report
+from apvlm.core.bench_sets import write_manifest
 from apvlm.core.stats import wilson_interval
 from apvlm.records.results import ResultsFile, ResultsLine
 from apvlm.records.version import SCHEMA_VERSION
-from bench_set_files import scene_text, write_manifest, write_set
+from bench_set_files import scene_text, write_set
 
 SPEC = "openai:gpt-4o"
 # scene -> (tier, difficulty table)

@@ -11,15 +11,14 @@ import pytest
 
 from apvlm.app.scene_generator import (
     CHECK_ROBOTS,
-    MANIFEST,
     QUERY_KINDS,
     TIER_KNOBS,
     GenerationProgress,
     check_scene,
     generate_scenes,
     sample_scene,
-    write_manifest,
 )
+from apvlm.core.bench_sets import MANIFEST, write_manifest
 from apvlm.core.catalogue import CATALOGUE, LOOK_ALIKES
 from apvlm.core.errors import ConfigError
 from apvlm.core.grading import colour_named

@@ -54,6 +54,16 @@ def test_a_protocol_without_vlm_says_it_runs_the_oracle_not_the_paper_model(tmp_
     assert "oracle" not in capsys.readouterr().err  # a chosen VLM needs no notice
 
 
+def test_the_bench_protocol_without_vlm_says_it_runs_only_its_bounds(tmp_path, capsys):
+    assert main(["eval", "--protocol", "bench", "--dry-run", "--out", str(tmp_path / "a")]) == 0
+    printed = capsys.readouterr()
+    assert printed.err.splitlines()[0] == (
+        "apvlm eval: no --vlm given, so --protocol bench runs only its bounds, the ground-truth oracle and random; "
+        "choose the model to measure with --vlm, e.g. --vlm openai:gpt-4o"
+    )
+    assert "240 episodes" in printed.out  # 60 scenes x 2 robots x 3Dx, with oracle and with random
+
+
 def test_run_takes_the_labels_and_the_history_images_of_the_agent():
     from apvlm.cli.main import _agent_config, _parser
 

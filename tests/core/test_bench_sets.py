@@ -6,10 +6,10 @@ from __future__ import annotations
 import pytest
 
 from apvlm.app.jobs import scene_digest
-from apvlm.core.bench_sets import MANIFEST, bench_scene_file, bench_sets, set_scenes
+from apvlm.core.bench_sets import MANIFEST, bench_scene_file, bench_sets, set_scenes, write_manifest
 from apvlm.core.errors import SceneError
 from apvlm.core.scene import load_scene
-from bench_set_files import scene_text, write_manifest, write_set
+from bench_set_files import scene_text, write_set
 
 SCENES = {
     "easy-01": scene_text("tin_upright", name="easy-01"),

@@ -32,13 +32,12 @@ generated (jitter 0: a frozen benchmark is its scenes as checked):
 A candidate that fails is replaced by a new one; :class:`Generation` counts the rejections by
 reason. Scene *k* of a tier and seed is drawn from its own random stream (seed, tier, *k*,
 attempt), so the same seed writes the same bytes (:mod:`apvlm.core.toml_writer`), and the first
-scenes of a longer run are those of a shorter one. :func:`write_manifest` writes the folder's
+scenes of a longer run are those of a shorter one. The folder's
 ``MANIFEST.sha256`` (``sha256sum`` format) after each run, over every scene file in the folder.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import tomllib
 from collections import Counter
@@ -51,6 +50,7 @@ import numpy as np
 
 from apvlm.app.run import episode_client
 from apvlm.app.worlds import make_world
+from apvlm.core.bench_sets import write_manifest
 from apvlm.core.catalogue import CATALOGUE, LOOK_ALIKES, CatalogueKind
 from apvlm.core.errors import ApvlmError, ConfigError, SceneError
 from apvlm.core.files import write_atomic
@@ -66,7 +66,6 @@ from apvlm.methods.registry import REGISTRY
 __all__ = [
     "CHECK_METHOD",
     "CHECK_ROBOTS",
-    "MANIFEST",
     "MAX_ATTEMPTS",
     "QUERY_KINDS",
     "TIER_KNOBS",
@@ -87,8 +86,6 @@ CHECK_METHOD = "3Dx"
 """The action space the oracle answers each generated scene with."""
 MAX_ATTEMPTS = 200
 """Candidates tried for one scene before the generation gives up."""
-MANIFEST = "MANIFEST.sha256"
-"""The folder's digest file (:func:`write_manifest`)."""
 
 
 @dataclass(frozen=True)
@@ -365,18 +362,6 @@ def check_scene(scene: Scene, robot: str, *, home_share: float = 1.0) -> int | s
         if not episode.success:
             return "the oracle does not answer it"
         return int(episode.metrics["moves"])
-
-
-def write_manifest(folder: Path) -> Path:
-    """Write ``folder``'s ``MANIFEST.sha256``: a ``<sha256>  <file>`` line (``sha256sum``'s format)
-    for each ``*.toml`` file in it, sorted by name; ``sha256sum --check`` reads it."""
-    lines = [
-        f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}\n"
-        for p in sorted(folder.glob("*.toml"), key=lambda p: p.name)
-    ]
-    path = folder / MANIFEST
-    write_atomic(path, "".join(lines).encode("utf-8"))
-    return path
 
 
 # -- sampling ------------------------------------------------------------------------------------

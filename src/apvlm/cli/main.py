@@ -231,6 +231,11 @@ ORACLE_NOTICE = (
     "the simulator), not the paper's GPT-4o run; choose a model with --vlm, e.g. --vlm openai:gpt-4o"
 )
 """What ``apvlm eval --protocol`` prints on stderr when no ``--vlm`` is given."""
+BENCH_NOTICE = (
+    "apvlm eval: no --vlm given, so --protocol bench runs only its bounds, the ground-truth oracle and random; "
+    "choose the model to measure with --vlm, e.g. --vlm openai:gpt-4o"
+)
+"""What ``apvlm eval --protocol bench`` prints instead: its bounds run, no model is measured."""
 
 
 def _cmd_eval(args: argparse.Namespace) -> int:
@@ -245,7 +250,8 @@ def _cmd_eval(args: argparse.Namespace) -> int:
     mode = agent.pop("mode", None)
     if args.protocol:
         if not args.vlm:
-            print(ORACLE_NOTICE.format(protocol=args.protocol), file=sys.stderr)
+            notice = BENCH_NOTICE if args.protocol == "bench" else ORACLE_NOTICE.format(protocol=args.protocol)
+            print(notice, file=sys.stderr)
         jobs = protocol_jobs(
             args.protocol,
             vlm=args.vlm or "oracle",

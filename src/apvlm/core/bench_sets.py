@@ -24,8 +24,9 @@ from importlib import resources
 from pathlib import Path
 
 from apvlm.core.errors import SceneError
+from apvlm.core.files import write_atomic
 
-__all__ = ["MANIFEST", "bench_scene_file", "bench_sets", "packaged_root", "set_scenes"]
+__all__ = ["MANIFEST", "bench_scene_file", "bench_sets", "packaged_root", "set_scenes", "write_manifest"]
 
 MANIFEST = "MANIFEST.sha256"
 """The file of a set's folder listing its scene files and their sha256 digests."""
@@ -131,3 +132,15 @@ def bench_scene_file(scene: str, *, root: Path | None = None) -> Path | None:
         listed = f"{stems[0]} ... {stems[-1]}, {len(stems)} scenes" if stems else "none"
         raise SceneError(f"benchmark set {set_name} has no scene {stem!r} (its scenes: {listed})")
     return _checked(set_name, folder, file, digests[file])
+
+
+def write_manifest(folder: Path) -> Path:
+    """Write ``folder``'s :data:`MANIFEST`: a ``<sha256>  <file>`` line (``sha256sum``'s format)
+    for each ``*.toml`` file in it, sorted by name; returns its path."""
+    lines = [
+        f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}\n"
+        for p in sorted(folder.glob("*.toml"), key=lambda p: p.name)
+    ]
+    path = folder / MANIFEST
+    write_atomic(path, "".join(lines).encode("utf-8"))
+    return path
