@@ -37,9 +37,9 @@ def test_a_sets_contact_sheet_tiles_each_scenes_home_and_best_view_per_tier(benc
         ["apvlm-bench-v1/easy-01", "easy"],
         ["apvlm-bench-v1/easy-02", "easy"],
     ]
-    assert lines[2] == f"easy: 2 scenes on {out / 'apvlm-bench-v1_easy.png'}"
-    assert [p.name for p in out.iterdir()] == ["apvlm-bench-v1_easy.png"]  # one sheet per tier, nothing else
-    sheet = cv2.imread(str(out / "apvlm-bench-v1_easy.png"))
+    assert lines[2] == f"easy: 2 scenes on {out / 'apvlm-bench-v1_easy.jpg'}"
+    assert [p.name for p in out.iterdir()] == ["apvlm-bench-v1_easy.jpg"]  # one sheet per tier, nothing else
+    sheet = cv2.imread(str(out / "apvlm-bench-v1_easy.jpg"))
     tile_w, caption = 640, sheet.shape[0] - 240  # home and best view at half size, side by side, under a caption
     assert sheet.shape[1:] == (SHEET_COLUMNS * tile_w, 3) and 40 < caption < 80  # the row padded to its columns
     for i, scene in enumerate(SCENES):

@@ -8,7 +8,7 @@ third-person view of the set-up; plus a contact sheet of all of them.
 For a benchmark set (:mod:`apvlm.core.bench_sets`), what a VLM is shown: each scene's home view
 beside its best view (the trial's reference view, :func:`apvlm.episode.reference.best_view`:
 the reachable pose of the 3Dx lattice that shows the target best), the arm moved there, each
-pair captioned with the scene's name and query; one sheet per tier, ``SET_TIER.png``.
+pair captioned with the scene's name and query; one sheet per tier, ``SET_TIER.jpg``.
 """
 
 from __future__ import annotations
@@ -158,6 +158,6 @@ def render_set(out: Path, name: str, *, robot: str = "panda", root: Path | None 
             f"{where}: {best_px:5d} (identifiable from {need})"
         )
     for tier, row in tiles.items():
-        path = out / f"{name}_{tier}.png"
+        path = out / f"{name}_{tier}.jpg"  # renders of 60 scenes: a JPEG is a third of the PNG
         write_image(path, cv2.cvtColor(_sheet(row), cv2.COLOR_RGB2BGR))
         yield f"{tier}: {len(row)} scenes on {path}"
