@@ -48,4 +48,4 @@ def test_a_sets_contact_sheet_tiles_each_scenes_home_and_best_view_per_tier(benc
         assert home.mean() > 40 and best.mean() > 40, scene  # both rendered (the arm reached the best view)
         assert np.abs(home - best).mean() > 20, scene  # from another pose
         assert "identifiable from" in lines[i] and "best view NOT reached" not in lines[i]
-    assert not sheet[:, 2 * tile_w :].any()  # the padding is black
+    assert sheet[:, 2 * tile_w + 16 :].max() <= 8  # the padding is black (JPEG rings a little at its edge)
