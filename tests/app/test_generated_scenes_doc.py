@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from apvlm.app.scene_generator import TIER_KNOBS
+from apvlm.app.scene_sampler import TIER_KNOBS
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "generated-scenes.md"
 

@@ -9,20 +9,13 @@ import tomllib
 import numpy as np
 import pytest
 
-from apvlm.app.scene_generator import (
-    CHECK_ROBOTS,
-    QUERY_KINDS,
-    TIER_KNOBS,
-    GenerationProgress,
-    check_scene,
-    generate_scenes,
-    sample_scene,
-)
+from apvlm.app.scene_generator import CHECK_ROBOTS, GenerationProgress, check_scene, generate_scenes
+from apvlm.app.scene_sampler import TIER_KNOBS, sample_scene
 from apvlm.core.bench_sets import MANIFEST, write_manifest
 from apvlm.core.catalogue import CATALOGUE, LOOK_ALIKES
 from apvlm.core.errors import ConfigError
 from apvlm.core.grading import colour_named
-from apvlm.core.scene import CONTAINER_KINDS, load_scene, scene_from_dict
+from apvlm.core.scene import CONTAINER_KINDS, QUERY_KINDS, load_scene, scene_from_dict
 from apvlm.core.toml_writer import toml_text
 
 

@@ -10,8 +10,10 @@ from pathlib import Path
 
 import pytest
 
-from apvlm.app.scene_generator import CHECK_ROBOTS, MANIFEST, QUERY_KINDS, TIER_KNOBS, check_scene, scene_file_name
-from apvlm.core.scene import load_scene
+from apvlm.app.scene_generator import CHECK_ROBOTS, check_scene, scene_file_name
+from apvlm.app.scene_sampler import TIER_KNOBS
+from apvlm.core.bench_sets import MANIFEST
+from apvlm.core.scene import QUERY_KINDS, load_scene
 
 SET = Path(str(resources.files("apvlm") / "benchsets" / "apvlm-bench-v1"))
 PER_TIER = 20
