@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from apvlm.app.jobs import PROTOCOLS, Job, protocol_jobs
-from apvlm.app.report import footnotes, oe_bounds_deg, report_rows, write_report
+from apvlm.app.report import MAX_PLOTTED_SCENES, footnotes, oe_bounds_deg, report_rows, write_report
 from apvlm.core.errors import ConfigError
 from apvlm.records.results import ResultsFile, ResultsLine
 from apvlm.records.version import SCHEMA_VERSION
@@ -201,6 +201,26 @@ def test_report_of_lines_written_by_the_results_file(tmp_path):
     csv = written["csv"].read_text(encoding="utf-8").splitlines()
     assert len(csv) == 2  # the repeated key counts once (the first line)
     assert "| 3Dx | 1 | 1.00" in written["markdown"].read_text(encoding="utf-8")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("scenes", "plotted"), [(MAX_PLOTTED_SCENES, True), (MAX_PLOTTED_SCENES + 1, False)])
+def test_a_group_of_more_scenes_than_a_plot_can_show_gets_no_per_scene_plots(tmp_path, scenes, plotted):
+    results = ResultsFile(tmp_path / "results.jsonl")
+    for i in range(scenes):
+        job = Job(scene=f"scene{i:02d}", robot="panda", method="3Dx", vlm="oracle", seed=0)
+        results.append(_line(job.key, method="3Dx", success=True, tlp=1.0, oe_deg=1.0, wall=1.0, job=job))
+    plots = write_report(tmp_path)["plots"]
+    assert isinstance(plots, list)
+    assert sorted(p.name for p in plots) == (
+        [
+            "plot_sr_panda_oracle_two-call.png",
+            "plot_steps_panda_oracle_two-call.png",
+            "plot_tlp_panda_oracle_two-call.png",
+        ]
+        if plotted
+        else []
+    )
 
 
 @pytest.mark.slow

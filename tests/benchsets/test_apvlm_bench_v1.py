@@ -1,5 +1,5 @@
 """The frozen set apvlm-bench-v1: 20 scenes per tier, each valid, of its tier, checked on both
-robots, its digest in the manifest; and (slow) the checks still pass where they passed."""
+robots, its digest in the manifest; and (slow) every scene still passes the checks it passed."""
 
 from __future__ import annotations
 
@@ -42,13 +42,11 @@ def test_each_scene_is_valid_of_its_tier_checked_on_both_robots_and_the_query_ki
     assert set(kinds.values()) == {PER_TIER // len(QUERY_KINDS)}
 
 
-RECHECKED = ["easy-01", "medium-01", "hard-01", "hard-02", "hard-03", "hard-04"]
-"""The scenes checked again: each tier's first, and one of each query kind in the hardest (all 60 take minutes)."""
-
-
 @pytest.mark.slow
-@pytest.mark.parametrize("name", RECHECKED)
-def test_a_scene_still_passes_its_checks_in_the_moves_recorded(name):
+@pytest.mark.parametrize("name", [Path(scene_file_name(t, k)).stem for t in TIER_KNOBS for k in range(1, PER_TIER + 1)])
+def test_every_scene_still_passes_its_checks_in_the_moves_recorded(name):
+    """Valid, hard from home, a reachable view showing the target, and the oracle answering in the
+    moves recorded, on both robots: all 60 scenes (about 6 s each)."""
     scene = load_scene(SET / f"{name}.toml")
     for robot in CHECK_ROBOTS:
         assert check_scene(scene, robot, home_share=TIER_KNOBS[scene.tier].home_share) == scene.difficulty[robot], robot

@@ -51,7 +51,7 @@ from apvlm.records.results import RESULTS_FILE, ResultsFile, ResultsLine
 from apvlm.records.summary import TLP_CONVENTIONS, summarise
 from apvlm.vlm.usage import MAX_TOKENS_PER_REPLY
 
-__all__ = ["PAPER", "footnotes", "oe_bounds_deg", "report_rows", "write_report"]
+__all__ = ["MAX_PLOTTED_SCENES", "PAPER", "footnotes", "oe_bounds_deg", "report_rows", "write_report"]
 
 # The paper's numbers. Table I (UR5, Exp1, ten trials per cell): method -> scene ->
 # (SR, TLP, TLPS, PE, OE or None, OSR count). Exp2 (Panda, five trials): successes per scene.
@@ -517,6 +517,11 @@ def _tex_pair(r: dict[str, Any], a: str, b: str) -> str:
     return f" [\\{{{_num(r[f'paper_{a}'])}, {_num(r[f'paper_{b}'])}\\}}]"
 
 
+MAX_PLOTTED_SCENES = 12
+"""The most scenes a group's per-scene plots draw; a group of more (a benchmark set's 60) gets
+none: its tables list every scene, and a benchmark's own plot (``plot_bench_*.png``) sums it up."""
+
+
 def _plots(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     import matplotlib
 
@@ -526,6 +531,8 @@ def _plots(rows: list[dict[str, Any]], out: Path) -> list[Path]:
     written = []
     for (robot, vlm, mode, settings), group in _groups(rows).items():
         scenes = sorted({r["scene"] for r in group})
+        if len(scenes) > MAX_PLOTTED_SCENES:
+            continue  # bars no one can tell apart, under a legend taller than the plot
         methods = sorted({r["method"] for r in group}, key=_method_rank)
         by = {(r["method"], r["scene"]): r for r in group}
         tag = f"{robot}_{vlm}_{mode}" + (f"_{settings}" if settings else "")
