@@ -56,7 +56,8 @@ def test_every_candidate_is_a_valid_scene_of_its_tier_and_query_kind(tier, query
             assert scene.target.kind not in ("eraser", "lego_brick")  # two side by side read as one
             assert scene.query.startswith("How many ")
         elif query_kind == "colour":
-            assert colour_named(scene.answers[0]) == scene.target.colour and len(scene.answers) == 1
+            colour = CATALOGUE[scene.target.kind].colour(scene.target.colour)
+            assert scene.answers == (colour.name, *colour.also) and colour_named(scene.answers[0]) == colour.name
             assert scene.target.kind not in ("eraser", "aa_battery")  # printed in other colours
         elif query_kind == "which":
             assert sum(o.kind in CONTAINER_KINDS for o in scene.objects) >= 2 and scene.query.startswith("Which ")

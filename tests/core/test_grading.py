@@ -252,6 +252,9 @@ def test_a_count_query_counts_the_targets_kind_in_its_container():
 def test_the_colour_and_which_graders_read_the_scene():
     colour = scene_from_dict(tomllib.loads(SCENES["colour"][0]))
     assert colour.accepts("It is a copper coin") and not colour.accepts("gold") and not colour.accepts("coin")
+    assert colour.answers == ("copper", "brown", "orange")  # a metal's colour, and what else a person calls it
+    silver = scene_from_dict(tomllib.loads(SCENES["colour"][0].replace('colour = "copper"', 'colour = "silver"')))
+    assert silver.accepts("a grey coin") and silver.accepts("Silver.") and not silver.accepts("gold")
     which = scene_from_dict(tomllib.loads(SCENES["which"][0]))
     assert which.answers == ("plastic cup", "cup", "party cup")
     assert which.accepts("the blue cup") and which.accepts("the cup, not the mug") and not which.accepts("the mug")

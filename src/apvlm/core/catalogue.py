@@ -38,10 +38,13 @@ class Colour:
     Attributes:
         name: What a person calls it (``"red"``); the scene's ``colour`` field names it.
         rgba: Its base colour, components in [0, 1] (the kind's textures shade it).
+        also: Other colour words a person looking at it would fairly use (a metal's: a silver
+            coin is grey to many, a gold one yellow); a colour query accepts them too.
     """
 
     name: str
     rgba: tuple[float, float, float, float]
+    also: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -165,9 +168,9 @@ _KINDS = (
         {"radius": 0.01163, "height": 0.00233},
         ("coin",),
         (
-            Colour("gold", (0.85, 0.68, 0.25, 1.0)),
-            Colour("silver", (0.78, 0.78, 0.80, 1.0)),
-            Colour("copper", (0.72, 0.40, 0.22, 1.0)),
+            Colour("gold", (0.85, 0.68, 0.25, 1.0), ("yellow",)),
+            Colour("silver", (0.78, 0.78, 0.80, 1.0), ("grey",)),
+            Colour("copper", (0.72, 0.40, 0.22, 1.0), ("brown", "orange")),
         ),
         _CUPS,
         "a metal disc of 23.3 mm with a raised rim, a relief and a reeded edge",
@@ -178,7 +181,10 @@ _KINDS = (
         "box",
         {"x": 0.056, "y": 0.024, "z": 0.0025},
         ("key",),
-        (Colour("brass", (0.80, 0.65, 0.30, 1.0)), Colour("silver", (0.75, 0.76, 0.78, 1.0))),
+        (
+            Colour("brass", (0.80, 0.65, 0.30, 1.0), ("gold", "yellow")),
+            Colour("silver", (0.75, 0.76, 0.78, 1.0), ("grey",)),
+        ),
         _WIDE,
         "a flat key lying on its side: a round bow with a hole, and a blade with cut teeth",
     ),
@@ -222,7 +228,10 @@ _KINDS = (
         "box",
         {"x": 0.040, "y": 0.008, "z": 0.008},
         ("screw", "wood screw", "metal screw"),
-        (Colour("silver", (0.72, 0.73, 0.75, 1.0)), Colour("brass", (0.80, 0.65, 0.30, 1.0))),
+        (
+            Colour("silver", (0.72, 0.73, 0.75, 1.0), ("grey",)),
+            Colour("brass", (0.80, 0.65, 0.30, 1.0), ("gold", "yellow")),
+        ),
         _CUPS,
         "a 40 mm wood screw lying on its side: a head with a cross slot, a threaded shank and a point",
     ),
@@ -266,7 +275,7 @@ _KINDS = (
         "tin",
         {"radius": 0.037, "height": 0.110, "wall": 0.002},
         ("tin", "tin can", "can"),
-        (Colour("aluminium", (0.78, 0.79, 0.81, 1.0)),),
+        (Colour("aluminium", (0.78, 0.79, 0.81, 1.0), ("silver", "grey")),),
         description="an open can of brushed aluminium with beads round its wall and rolled rims",
     ),
     CatalogueKind(
@@ -284,7 +293,7 @@ _KINDS = (
         "tin",
         {"radius": 0.040, "height": 0.100, "wall": 0.003},
         ("jar", "glass jar", "mason jar"),
-        (Colour("blue", (0.30, 0.55, 0.75, 1.0)), Colour("amber", (0.65, 0.38, 0.12, 1.0))),
+        (Colour("blue", (0.30, 0.55, 0.75, 1.0)), Colour("amber", (0.65, 0.38, 0.12, 1.0), ("orange", "brown"))),
         description="a tinted glass jar (opaque: segmentation cannot see through glass) with a screw thread",
     ),
     CatalogueKind(

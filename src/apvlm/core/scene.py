@@ -357,7 +357,8 @@ def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[st
     """The answers a scene of ``objects`` takes when its file gives none; () when there are none.
 
     identity: a catalogue target's answers; count: the number of objects of the target's kind
-    inside its container; colour: a catalogue target's colour (not when it has ``rgba``); which:
+    inside its container; colour: a catalogue target's colour and the words a person would also
+    use for it (:attr:`~apvlm.core.catalogue.Colour.also`; not when it has ``rgba``); which:
     the container holding the target by its kinds' names if they tell it apart, else by its
     colour and kind (``"red plastic cup"``).
     """
@@ -369,7 +370,10 @@ def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[st
     if query_kind == "identity":
         return entry.answers if entry is not None else ()
     if query_kind == "colour":
-        return (entry.colour(target.colour).name,) if entry is not None and target.rgba is None else ()
+        if entry is None or target.rgba is not None:
+            return ()
+        colour = entry.colour(target.colour)
+        return (colour.name, *colour.also)
     if target.inside is None:
         return ()
     if query_kind == "count":
