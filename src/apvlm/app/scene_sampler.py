@@ -20,7 +20,7 @@ import numpy as np
 from apvlm.core.catalogue import CATALOGUE, LOOK_ALIKES, CatalogueKind
 from apvlm.core.errors import ConfigError
 from apvlm.core.geometry import euler_xyz_to_matrix
-from apvlm.core.grading import words
+from apvlm.core.grading import mentions
 from apvlm.core.scene import QUERY_KINDS, SIZE_DEFAULTS, TIERS
 from apvlm.core.scene_rules import CLEARANCE_M, MAX_CONTENTS, envelope, packing
 
@@ -513,12 +513,7 @@ def _clutter(
 def _names(phrase: str, kind: CatalogueKind) -> bool:
     """Whether ``phrase`` (a query's noun) names a container of ``kind`` as the scene checks
     read a query: by the kind's name or one of its answers, as whole words."""
-    said = words(phrase)
-    for answer in (kind.name, *kind.answers):
-        wanted = words(answer)
-        if any(said[i : i + len(wanted)] == wanted for i in range(len(said) - len(wanted) + 1)):
-            return True
-    return False
+    return mentions(phrase, (kind.name, *kind.answers))
 
 
 def _reach(obj: dict[str, Any]) -> float:

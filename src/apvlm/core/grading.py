@@ -27,7 +27,7 @@ or ``never``.
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 
 __all__ = [
@@ -38,6 +38,7 @@ __all__ = [
     "grade_colour",
     "grade_count",
     "grade_which",
+    "mentions",
     "names_answer",
     "negated",
     "telling_answers",
@@ -85,12 +86,22 @@ def negated(before: Sequence[str]) -> bool:
     return bool(rest) and rest[-1] in _NEGATIONS
 
 
+def _starts(haystack: Sequence[str], phrase: Sequence[str]) -> list[int]:
+    """Where ``phrase`` (at least one word) occurs in ``haystack`` as consecutive words."""
+    n = len(phrase)
+    return [i for i in range(len(haystack) - n + 1) if n and list(haystack[i : i + n]) == list(phrase)]
+
+
 def _finds(haystack: Sequence[str], phrase: Sequence[str]) -> bool:
     """Whether ``phrase`` occurs in ``haystack`` as consecutive words, not negated."""
-    n = len(phrase)
-    return n > 0 and any(
-        list(haystack[i : i + n]) == list(phrase) and not negated(haystack[:i]) for i in range(len(haystack) - n + 1)
-    )
+    return any(not negated(haystack[:i]) for i in _starts(haystack, phrase))
+
+
+def mentions(text: str, phrases: Iterable[str]) -> bool:
+    """Whether ``text`` holds one of ``phrases`` as whole words in a row, negated or not (what a
+    query is about, rather than what a reply answers)."""
+    said = words(text)
+    return any(_starts(said, words(phrase)) for phrase in phrases)
 
 
 def names_answer(reply: str, answers: Sequence[str]) -> bool:

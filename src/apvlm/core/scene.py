@@ -388,13 +388,8 @@ def default_answers(query_kind: str, objects: Sequence[SceneObject]) -> tuple[st
 def _names(text: str, obj: SceneObject) -> bool:
     """Whether ``text`` names ``obj``, by its name, its kind or (a catalogue kind) what a person
     calls it, as whole words."""
-    words = grading.words(text)
     entry = CATALOGUE.get(obj.kind)
-    for name in {obj.name, obj.kind, *(entry.answers if entry else ())}:
-        target = grading.words(name)
-        if target and any(words[i : i + len(target)] == target for i in range(len(words) - len(target) + 1)):
-            return True
-    return False
+    return grading.mentions(text, (obj.name, obj.kind, *(entry.answers if entry else ())))
 
 
 def _format_error(source: str, error: ValidationError) -> str:
