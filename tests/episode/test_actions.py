@@ -125,3 +125,16 @@ def test_the_schema_the_text_and_the_check_agree_on_the_lowest_level(min_height)
         assert not parse_reply(json.dumps({"reasoning": "", "point": [1, 1, below]}), policy).ok
         with pytest.raises(ActionError, match=f"z at least {z_min:g}"):
             action_from_reply(space, grid, point=(1.0, 1.0, below))
+
+
+def test_candidates_are_made_once_per_grid_and_follow_its_anchor():
+    space = action_space("3Dx")
+    first = candidate_actions(space, make_grid(space, ANCHOR))
+    first.clear()  # the caller's list is its own
+    again = candidate_actions(space, make_grid(space, ANCHOR))
+    assert again and again[0] is candidate_actions(space, make_grid(space, ANCHOR))[0]  # kept, not remade
+    moved = ANCHOR.copy()
+    moved[0, 3] += 0.1
+    shifted = candidate_actions(space, make_grid(space, moved))
+    assert len(shifted) == len(again)
+    assert np.allclose(np.subtract([a.position_base for a in shifted], [a.position_base for a in again]), [0.1, 0, 0])

@@ -32,6 +32,7 @@ Choices where the paper is silent (all parameters of :class:`ActionSpace`):
 
 from __future__ import annotations
 
+import functools
 import itertools
 from dataclasses import dataclass
 from typing import Literal
@@ -41,7 +42,7 @@ import numpy as np
 from apvlm.core.errors import ApvlmError, ConfigError
 from apvlm.core.geometry import as_xyz, look_down_rotation, make_transform
 from apvlm.perception.errors import GridError
-from apvlm.perception.grid import Grid, Vertex, grid_spec
+from apvlm.perception.grid import Grid, GridSpec, Vertex, grid_spec
 
 __all__ = [
     "ActionSpace",
@@ -266,9 +267,20 @@ def candidate_actions(space: ActionSpace, grid: Grid, *, point_step: float = 0.5
 
     Vertex spaces: every vertex the camera may go to. Point spaces: a lattice of ``point_step``
     grid units (0.5: every 0.1 m with the default grid) times the allowed rotations.
+
+    The set depends on the space, the grid's shape and anchor and the step alone, so a process
+    keeps the last few it made (a sweep's episodes of one space ask for the same set again and
+    again, and validating its hundreds of actions takes tens of milliseconds).
     """
+    return list(_candidates(space, grid.spec, grid.T_base_marker.tobytes(), point_step))
+
+
+@functools.lru_cache(maxsize=16)
+def _candidates(space: ActionSpace, spec: GridSpec, T_base_marker: bytes, point_step: float) -> tuple[Action, ...]:
+    """:func:`candidate_actions` on the grid ``spec`` anchored at ``T_base_marker`` (its bytes)."""
     if not space.moves:
-        return []
+        return ()
+    grid = Grid(spec, np.frombuffer(T_base_marker).reshape(4, 4))
     nx, ny, nz = grid.shape
     if space.target == "vertex":
         coords = [v.index for v in grid.vertices]
@@ -285,4 +297,4 @@ def candidate_actions(space: ActionSpace, grid: Grid, *, point_step: float = 0.5
                     out.append(action_from_reply(space, grid, point=as_xyz(c), rot_x_deg=rx, rot_y_deg=ry))
             except ActionError:
                 continue  # on the table
-    return out
+    return tuple(out)

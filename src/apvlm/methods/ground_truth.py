@@ -97,22 +97,43 @@ class OraclePolicy:
         return self.truth.target_pixels(T_base_cam, downscale=_LOOKAHEAD_SCALE)
 
     def choose(self, knowledge: Knowledge) -> Choice:
+        """The best reachable unvisited candidate (see the module docs), or none.
+
+        The candidates are ranked by ``(-min(pixels, need), distance, rotations)`` and the first
+        :data:`_MAX_PLAN_CHECKS` of that ranking are plan-checked in order. A view that suffices
+        outranks every other, so they are looked at nearest first, and the first of them that
+        is reachable is the answer without rendering the rest: the ranking of the others matters
+        only when no view that suffices is reachable among the checks allowed.
+        """
         need = self.truth.answerable_pixels
         here = self.world.T_base_cam[:3, 3]
-        scored = []
+        ranked = []
         for action in _unvisited(self.candidates, knowledge):
-            pixels = self._lookahead(action.camera_pose())
             distance = float(np.linalg.norm(np.asarray(action.position_base) - here))
             turns = (action.rot_x_deg != 0) + (action.rot_y_deg != 0)
-            scored.append((-min(pixels, need), round(distance, 6), turns, pixels, action))
-        scored.sort(key=lambda s: s[:3])  # the view that suffices, nearest, with the fewest rotations
-        for *_, pixels, action in scored[:_MAX_PLAN_CHECKS]:
+            ranked.append((round(distance, 6), turns, action))
+        ranked.sort(key=lambda r: r[:2])  # stable: ties keep the candidates' order, as the full ranking does
+        pixels = {}
+        checks = 0
+        for *_, action in ranked:  # the views that suffice, nearest first
+            pixels[id(action)] = self._lookahead(action.camera_pose())
+            if pixels[id(action)] >= need:
+                if self.world.check_camera(action.camera_pose()).ok:
+                    return self._choice(action, pixels[id(action)])
+                checks += 1
+                if checks == _MAX_PLAN_CHECKS:
+                    return Choice(None, "oracle: no reachable unvisited candidate")
+        # no view that suffices is reachable: the best of the rest, by their pixels
+        rest = [r for r in ranked if pixels[id(r[2])] < need]
+        rest.sort(key=lambda r: -pixels[id(r[2])])  # stable: nearest, then fewest rotations, among equals
+        for *_, action in rest[: _MAX_PLAN_CHECKS - checks]:
             if self.world.check_camera(action.camera_pose()).ok:
-                verdict = "identifiable" if pixels >= need else "the best view available"
-                return Choice(
-                    action, f"oracle: {action.describe()} shows the target over ~{pixels} px ({verdict})", pixels
-                )
+                return self._choice(action, pixels[id(action)])
         return Choice(None, "oracle: no reachable unvisited candidate")
+
+    def _choice(self, action: Action, pixels: int) -> Choice:
+        verdict = "identifiable" if pixels >= self.truth.answerable_pixels else "the best view available"
+        return Choice(action, f"oracle: {action.describe()} shows the target over ~{pixels} px ({verdict})", pixels)
 
 
 class RandomPolicy:
