@@ -22,6 +22,7 @@ __all__ = [
     "rot_y",
     "rot_z",
     "rotation_angle",
+    "slerp",
     "look_down_rotation",
     "look_at_rotation",
     "path_length",
@@ -128,6 +129,18 @@ def rotation_angle(R_a: np.ndarray, R_b: np.ndarray) -> float:
     cos = (np.trace(R) - 1.0) / 2.0
     sin = 0.5 * np.linalg.norm([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     return float(np.arctan2(sin, cos))  # accurate near 0 and pi, unlike arccos
+
+
+def slerp(R_0: np.ndarray, R_1: np.ndarray, s: float) -> np.ndarray:
+    """The orientation (3, 3) a fraction ``s`` of the way from ``R_0`` to ``R_1``, turning about one
+    fixed axis the shorter way round (spherical linear interpolation)."""
+    w, *xyz = matrix_to_quat(R_0.T @ R_1)  # w >= 0: the shorter way
+    v = np.asarray(xyz)
+    sin_half = float(np.linalg.norm(v))
+    if sin_half == 0.0:
+        return np.array(R_0, dtype=float)
+    half = s * np.arctan2(sin_half, w)
+    return np.asarray(R_0 @ quat_to_matrix([np.cos(half), *(np.sin(half) * v / sin_half)]))
 
 
 def look_down_rotation(*, rot_x_rad: float = 0.0, rot_y_rad: float = 0.0) -> np.ndarray:

@@ -52,7 +52,7 @@ class SimWorld:
     Args:
         scene: The validated scene.
         robot: ``"panda"``, ``"fr3"``, ``"ur5e"`` or ``"ur5"`` (:data:`~apvlm.world.sim.robots.ROBOTS`).
-        seed: Trial seed for the scene's jitter (and IK restarts); ``None`` gives the nominal layout.
+        seed: Trial seed for the scene's jitter; ``None`` gives the nominal layout.
         camera: The wrist camera configuration.
         markers: The marker layout on the table.
         robot_mjcf: A user's own MJCF for the robot (default: the packaged Menagerie model).
@@ -88,7 +88,6 @@ class SimWorld:
         self.answerable_fraction = answerable_fraction
         self.bounds = bounds
         self.intrinsics = Intrinsics.from_fovy(width=camera.width, height=camera.height, fovy_deg=camera.fovy_deg)
-        self._rng = np.random.default_rng(0 if seed is None else seed)  # IK restarts, repeatable
         self._robot_mjcf = robot_mjcf
         self.placement: Placement = place_scene(scene, np.random.default_rng(seed) if seed is not None else None)
         mjcf = resolve_model(self.robot.model or robot, mjcf=robot_mjcf)
@@ -108,13 +107,13 @@ class SimWorld:
         self.built: BuiltModel = pooled.built
         self.model = self.built.model
         self.data = mujoco.MjData(self.model)
-        self.planner = MotionPlanner(self.built)
+        self.planner = MotionPlanner(self.built, arm=self.robot.name)
         self.renderer = pooled.renderer
         self._lookahead = pooled.lookahead  # by downscale, built on first use
         self.T_base_home = home_pose(home_position)
         self.q_ready = self.planner.home_q.copy()  # the model's first keyframe (Menagerie's "home")
         self._approach: np.ndarray | None = None
-        home = self.planner.solve(self.T_base_home, q_start=self.planner.home_q, rng=self._rng)
+        home = self.planner.solve(self.T_base_home, q_start=self.planner.home_q)
         if not home.ok:
             self.close()
             raise ConfigError(
@@ -245,7 +244,7 @@ class SimWorld:
         No planning and no collision checks: for re-drawing a recorded path (episode videos), so
         the arm's own parts show where they were; never a way to execute a motion.
         """
-        ik = self.planner.solve(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=np.random.default_rng(0))
+        ik = self.planner.solve(np.asarray(T_base_cam, dtype=float), q_start=self.q)
         self._set_q(ik.q)
 
     @property
@@ -314,14 +313,14 @@ class SimWorld:
     def check_camera_from_home(self, T_base_cam: np.ndarray) -> PlanCheck:
         """Whether the camera could move from the home view to ``T_base_cam``: bounds, IK, collisions.
 
-        Planned from the home configuration with fixed IK restarts, so the answer is the same
-        wherever the arm is now and whatever was planned before; the arm does not move.
+        Planned from the home configuration, so the answer is the same wherever the arm is now;
+        the arm does not move.
         """
         T_base_cam = np.asarray(T_base_cam, dtype=float)
         outside = self.outside(T_base_cam)
         if outside is not None:
             return PlanCheck(False, outside)
-        plan = self.planner.plan(T_base_cam, q_start=self.planner.home_q, rng=np.random.default_rng(0), shortest=False)
+        plan = self.planner.plan(T_base_cam, q_start=self.planner.home_q, shortest=False)
         return PlanCheck(plan.ok, plan.reason)
 
     def target_identifiable(self, T_base_cam: np.ndarray | None = None) -> bool:
@@ -350,7 +349,7 @@ class SimWorld:
 
         ``shortest=False`` settles for any collision-free path (see :meth:`MotionPlanner.plan`).
         """
-        return self.planner.plan(np.asarray(T_base_cam, dtype=float), q_start=self.q, rng=self._rng, shortest=shortest)
+        return self.planner.plan(np.asarray(T_base_cam, dtype=float), q_start=self.q, shortest=shortest)
 
     def outside(self, T_base_cam: np.ndarray) -> str | None:
         """Why ``T_base_cam`` is outside :attr:`bounds` (``outside workspace: ...``), or None when inside."""
@@ -385,8 +384,8 @@ class SimWorld:
 
     def approach_path(self) -> np.ndarray:
         """The camera's path (N, 3) [m] from the ready configuration :attr:`q_ready` to the home
-        view, planned (on first call, then kept) by the world's planner with its own fixed seed,
-        so that episodes do not change; empty when the planner finds none. Nothing moves.
+        view, planned (on first call, then kept) by the world's planner; empty when the planner
+        finds none. Nothing moves.
 
         The process keeps the last few by trial and arm configurations (the methods of a trial
         that run in one sweep worker plan it once).
@@ -395,7 +394,7 @@ class SimWorld:
             key = f"{self.trial_key}|{self.q_ready.tobytes().hex()}|{self.planner.home_q.tobytes().hex()}"
             known = _APPROACHES.get(key)
             if known is None:
-                plan = self.planner.plan(self.T_base_home, q_start=self.q_ready, rng=np.random.default_rng(0))
+                plan = self.planner.plan(self.T_base_home, q_start=self.q_ready)
                 known = (
                     np.array([self.planner.camera_pose(q)[:3, 3] for q in plan.q_path]) if plan.ok else np.empty((0, 3))
                 )
