@@ -12,6 +12,7 @@ from apvlm.core.geometry import (
     path_length,
     quat_to_matrix,
     rotation_angle,
+    slerp,
 )
 
 angles = st.lists(st.floats(-np.pi, np.pi, allow_nan=False), min_size=3, max_size=3)
@@ -55,3 +56,15 @@ def test_transform_inverse_and_path_length():
     assert path_length(np.zeros((0, 3))) == 0.0
     assert path_length(np.zeros((1, 3))) == 0.0
     assert np.isclose(path_length(np.array([[0, 0, 0], [3, 4, 0], [3, 4, 1]])), 6.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(angles, angles, st.floats(0.0, 1.0))
+def test_slerp_turns_a_fraction_of_the_shorter_way_about_one_axis(a, b, s):
+    R_0, R_1 = euler_xyz_to_matrix(a), euler_xyz_to_matrix(b)
+    total = rotation_angle(R_0, R_1)
+    R = slerp(R_0, R_1, s)
+    assert np.allclose(R @ R.T, np.eye(3), atol=1e-12)
+    assert np.isclose(rotation_angle(R_0, R), s * total, atol=1e-7)
+    assert np.isclose(rotation_angle(R, R_1), (1.0 - s) * total, atol=1e-7)  # on the arc between them
+    assert np.allclose(slerp(R_0, R_1, 0.0), R_0, atol=1e-12) and np.allclose(slerp(R_0, R_1, 1.0), R_1, atol=1e-9)

@@ -237,14 +237,6 @@ def _resample(trajectory: np.ndarray, arc: np.ndarray, a: float, b: float) -> Ca
     return at
 
 
-def _slerp(R0: np.ndarray, R1: np.ndarray, s: float) -> np.ndarray:
-    import mink
-
-    q0 = mink.SO3.from_matrix(R0)
-    delta = (q0.inverse() @ mink.SO3.from_matrix(R1)).log()
-    return (q0 @ mink.SO3.exp(s * delta)).as_matrix()
-
-
 def _step_text(step: StepRecord) -> str:
     a = step.analysis
     if a is None:
@@ -285,7 +277,7 @@ def render_episode_video(
             could not be written.
     """
     from apvlm.app.worlds import make_world
-    from apvlm.core.geometry import make_transform
+    from apvlm.core.geometry import make_transform, slerp
     from apvlm.core.scene import load_scene
 
     folder = Path(episode_dir)
@@ -330,7 +322,7 @@ def render_episode_video(
                     fractions = (np.arange(n) + 1) / n
                     positions = paths[k](fractions)
                     for s, p in zip(fractions, positions):
-                        T = make_transform(_slerp(poses[k][:3, :3], poses[k + 1][:3, :3], float(s)), p)
+                        T = make_transform(slerp(poses[k][:3, :3], poses[k + 1][:3, :3], float(s)), p)
                         world.pose_arm_for_drawing(T)
                         frame = world.render_view(T).rgb
                         video.add(

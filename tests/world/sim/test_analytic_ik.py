@@ -5,7 +5,7 @@ import pytest
 
 from apvlm.core.errors import ApvlmError
 from apvlm.core.geometry import look_down_rotation, make_transform
-from apvlm.world.sim.analytic_ik import ACCURACY, FrankaIK, URIK, arm_ik
+from apvlm.world.sim.analytic_ik import ACCURACY, URIK, FrankaIK, arm_ik
 
 ROBOTS = ["panda", "fr3", "ur5e", "ur5"]
 
