@@ -12,9 +12,9 @@ Two parts:
   images (the view and the overlay the policy saw) are shown as stills at each decision point.
 
 Along a motion the position follows the recorded camera path (by arc length) and the
-orientation is slerped between the two step poses; the arm is posed by IK for each frame (seeded
-with the previous frame's solution) so that what the wrist camera would see of the robot is
-drawn. Frames are sampled at the video's rate over the motion's recorded duration, so one second
+orientation is slerped between the two step poses; the arm is posed by IK for each frame (the
+solution nearest the previous frame's configuration) so that what the wrist camera would see of
+the robot is drawn. Frames are sampled at the video's rate over the motion's recorded duration, so one second
 of video is one second of robot motion.
 """
 

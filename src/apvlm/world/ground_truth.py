@@ -112,8 +112,8 @@ class GroundTruth(Protocol):
         """Whether the camera could move from the home view to ``T_base_cam`` (4, 4).
 
         Bounds, IK and collisions as :meth:`~apvlm.world.World.check_camera` checks them, but
-        planned from the home configuration with fixed IK restarts: the same answer wherever the
-        arm is now and whatever was planned before. The arm does not move.
+        planned from the home configuration: the same answer wherever the arm is now and whatever
+        was planned before. The arm does not move.
         """
         ...
 

@@ -142,8 +142,8 @@ def test_a_check_settles_for_the_free_joint_line_and_spares_the_cartesian_path(w
     T = _targets(world)["above the tin"]
     full = planner.plan(T, q_start=world.q)
     tracked = []
-    track = planner._track
-    monkeypatch.setattr(planner, "_track", lambda q, T: tracked.append(1) or track(q, T))
+    track = planner._cartesian_path
+    monkeypatch.setattr(planner, "_cartesian_path", lambda q, T: tracked.append(1) or track(q, T))
     check = planner.plan(T, q_start=world.q, shortest=False)
     assert full.ok and check.ok and check.reason is None and not tracked
     assert np.array_equal(check.ik.q, full.ik.q) and np.array_equal(check.q_path[-1], check.ik.q)

@@ -33,7 +33,7 @@ import numpy as np
 
 from apvlm.core.errors import ApvlmError
 
-__all__ = ["ACCURACY", "FRANKA_Q7_STEP", "Chain", "FrankaIK", "URIK", "arm_ik"]
+__all__ = ["ACCURACY", "FRANKA_Q7_STEP", "FRANKA_TRACK_WINDOW", "Chain", "FrankaIK", "URIK", "arm_ik"]
 
 ACCURACY = 1e-7
 """A solution's camera may miss the target by this much in position [m] and orientation [rad];
@@ -42,6 +42,10 @@ the closed forms' rounding is about 1e-12."""
 FRANKA_Q7_STEP = np.deg2rad(1.0)
 """The step of :class:`FrankaIK`'s joint-7 grid [rad]: a target reachable only within a window of
 joint 7 narrower than this (touching a joint limit or a singular branch) may be missed."""
+
+FRANKA_TRACK_WINDOW = np.deg2rad(5.0)
+"""How far from where it is :meth:`FrankaIK.track` looks for joint 7 [rad]: tracking a path
+with joint 7 held loses it where the other six reach a limit, a few centimetres on."""
 
 _MODEL_CHECK = 1e-9
 """How closely the chain's camera pose must match MuJoCo's [m, and rotation matrix entries]."""
@@ -72,9 +76,12 @@ def _rotate(axis: np.ndarray, v: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotations by ``angle`` (...) [rad] about the unit ``axis`` (3,) or (..., 3)."""
-    axis = np.broadcast_to(axis, np.shape(angle) + (3,))
-    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
     c, s = np.cos(angle), np.sin(angle)
+    if np.ndim(axis) == 1:  # one axis for all: R = I + s K + (1 - c) K^2, K its cross-product matrix
+        x, y, z = (float(v) for v in axis)
+        K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+        return np.eye(3) + s[..., None, None] * K + (1.0 - c)[..., None, None] * (K @ K)
+    x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
     C = 1.0 - c
     R = np.empty(np.shape(angle) + (3, 3))
     R[..., 0, 0], R[..., 0, 1], R[..., 0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
@@ -159,21 +166,32 @@ class Chain:
         lower, upper = self.lower[joint] - 1e-12, self.upper[joint] + 1e-12
         return np.any((options >= lower) & (options <= upper), axis=1)
 
-    def finish(self, angles: np.ndarray, reference: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """The solutions (M, n) of a closed form's joint angles (N, n) [rad, from the reference
-        configuration]: each angle in its representation within the limits nearest
-        ``reference`` (n,), those with a joint outside its limits dropped, and those whose camera
-        misses the target (``R``, ``t``) by more than :data:`ACCURACY`."""
-        base = np.mod(angles + self.zero + np.pi, 2.0 * np.pi) - np.pi  # in [-pi, pi)
+    def represent(self, q: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each joint value of ``q`` (N, n) [rad] in its representation (of those 2 pi apart)
+        within the limits nearest ``reference`` ((n,) or (N, n)); the rows with a joint that has
+        none dropped. Returns the rows kept (M, n) and which they are (N,)."""
+        base = np.mod(q + np.pi, 2.0 * np.pi) - np.pi  # in [-pi, pi)
         options = base[..., None] + 2.0 * np.pi * np.array([-2.0, -1.0, 0.0, 1.0, 2.0])
         inside = (options >= self.lower[:, None] - 1e-12) & (options <= self.upper[:, None] + 1e-12)
-        distance = np.where(inside, np.abs(options - reference[:, None]), np.inf)
+        distance = np.where(inside, np.abs(options - np.asarray(reference)[..., None]), np.inf)
         pick = np.argmin(distance, axis=-1)
-        q = np.take_along_axis(options, pick[..., None], axis=-1)[..., 0]
-        q = q[np.all(np.isfinite(np.min(distance, axis=-1)), axis=1)]
+        kept = np.all(np.isfinite(np.min(distance, axis=-1)), axis=1)
+        return np.take_along_axis(options, pick[..., None], axis=-1)[kept, :, 0], kept
+
+    def finish(
+        self, angles: np.ndarray, reference: np.ndarray, R: np.ndarray, t: np.ndarray, target: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The solutions of a closed form's joint angles (N, n) [rad, from the reference
+        configuration] for targets (``R`` (K, 3, 3), ``t`` (K, 3)), row i for target ``target[i]``:
+        each angle in its representation within the limits nearest ``reference`` (n,), without
+        the rows with a joint outside its limits or whose camera misses its target by more than
+        :data:`ACCURACY`. Returns the solutions (M, n) and the target of each (M,)."""
+        q, kept = self.represent(angles + self.zero, reference)
+        target = target[kept]
         R_q, t_q = self.pose(q)
-        hit = (np.linalg.norm(t_q - t, axis=1) <= ACCURACY) & (np.linalg.norm(R_q - R, axis=(1, 2)) <= ACCURACY)
-        return q[hit]
+        miss = np.linalg.norm(t_q - t[target], axis=1), np.linalg.norm(R_q - R[target], axis=(1, 2))
+        hit = (miss[0] <= ACCURACY) & (miss[1] <= ACCURACY)
+        return q[hit], target[hit]
 
 
 def _chain(model: mujoco.MjModel, qpos: np.ndarray, joints: list[int], site: int, name: str) -> Chain:
@@ -231,7 +249,8 @@ class URIK:
         shoulder = _meet(p[0], a[0], p[1], a[1]) if len(a) == 6 else None
         wrist = _meet(p[4], a[4], p[5], a[5]) if len(a) == 6 else None
         parallel = len(a) == 6 and all(np.linalg.norm(_cross(a[1], a[k])) < _MODEL_CHECK for k in (2, 3))
-        if shoulder is None or wrist is None or not parallel:
+        square = len(a) == 6 and abs(np.dot(a[0], a[1])) < _MODEL_CHECK
+        if shoulder is None or wrist is None or not parallel or not square:
             raise ApvlmError(f"the {chain.name} arm is not of the UR shape (see apvlm.world.sim.analytic_ik)")
         self.chain = chain
         self._shoulder = shoulder
@@ -243,58 +262,65 @@ class URIK:
     def solve(self, T: np.ndarray, reference: np.ndarray) -> np.ndarray:
         """Every configuration (M, 6) within the limits putting the camera at ``T`` (4, 4),
         nearest ``reference`` (6,) where a joint's range holds two representations."""
+        return self.solve_targets(T[None], reference)[0]
+
+    def track(self, Ts: np.ndarray, previous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The solutions to track a path of targets ``Ts`` (K, 4, 4) from ``previous`` (6,) with:
+        all of them (:meth:`solve_targets`)."""
+        return self.solve_targets(Ts, previous)
+
+    def solve_targets(self, Ts: np.ndarray, reference: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` for several targets ``Ts`` (K, 4, 4) at once: the solutions (M, 6) and
+        the target of each (M,)."""
         c = self.chain
         p, a = c.points, c.axes
-        a1, u = a[0], a[1]  # joint 1's axis; the common axis of joints 2-4 (their sign: _sign)
-        R_T, t_T = T[:3, :3], T[:3, 3]
+        a1, u, a5, a6 = a[0], a[1], a[4], a[5]  # u: the common axis of joints 2-4 (their sign: _sign)
+        R_T, t_T = Ts[:, :3, :3], Ts[:, :3, 3]
         wrist, axis6 = R_T @ self._wrist_in_cam + t_T, R_T @ self._axis6_in_cam
         # joint 1: u(q1) . (W - S) = offset
         P = wrist - self._shoulder
-        along = np.dot(a1, u) * np.dot(a1, P)
-        q1, ok = _roots(np.array([np.dot(u, P) - along]), np.array([np.dot(_cross(a1, u), P)]), self._offset - along)
-        _, q1 = _branch(q1, ok)
-        u1 = _rotate(a1, np.broadcast_to(u, (len(q1), 3)), q1)
+        along = np.dot(a1, u) * (P @ a1)
+        roots, ok = _roots(P @ u - along, P @ _cross(a1, u), self._offset - along)
+        target, q1 = _branch(roots, ok)
+        if not len(q1):  # the wrist nearer to axis 1 than the offset: no solution
+            return np.empty((0, 6)), np.empty(0, dtype=int)
+        u1 = _rotate(a1, u, q1)
         # joint 5: u(q1) . axis6 = u . Rot(a5, q5) a6
-        a5, a6 = a[4], a[5]
         k = np.dot(a5, a6) * np.dot(a5, u)
+        n = len(q1)
         roots, ok = _roots(
-            np.full(len(q1), np.dot(u, a6) - k), np.full(len(q1), np.dot(u, _cross(a5, a6))), u1 @ axis6 - k
+            np.full(n, np.dot(u, a6) - k), np.full(n, np.dot(u, _cross(a5, a6))), _dot(u1, axis6[target]) - k
         )
         rows, q5 = _branch(roots, ok)
-        q1, u1 = q1[rows], u1[rows]
+        target, q1, u1 = target[rows], q1[rows], u1[rows]
         # joint 6: Rot(a6, q6) (R_cam R_T^T u(q1)) = Rot(a5, -q5) u
-        v = u1 @ (c.R_cam @ R_T.T).T
-        q6 = _angle(a6, v, _rotate(a5, np.broadcast_to(u, v.shape), -q5))
+        R_TM = R_T[target] @ c.R_cam.T  # T M^-1's rotation
+        v = np.einsum("nji,nj->ni", R_TM, u1)
+        q6 = _angle(a6, v, _rotate(a5, u, -q5))
         # joints 2-4 give G = E1^-1 T M^-1 E6^-1 E5^-1: its rotation about u, and where it puts axis 4
         R5, R6, R1 = _rotation(a5, q5), _rotation(a6, q6), _rotation(a1, q1)
-        R_G = np.swapaxes(R1, 1, 2) @ (R_T @ c.R_cam.T) @ np.swapaxes(R6, 1, 2) @ np.swapaxes(R5, 1, 2)
-        x = _cross(u, a1 if np.linalg.norm(_cross(u, a1)) > 0.5 else a5)
+        R_G = np.swapaxes(R1, 1, 2) @ R_TM @ np.swapaxes(R6, 1, 2) @ np.swapaxes(R5, 1, 2)
+        x = _cross(u, a1)
         theta = _angle(u, x, R_G @ x)
         point = p[4] + _rotate(a5, p[3] - p[4], -q5)
         point = p[5] + _rotate(a6, point - p[5], -q6)
-        point = (c.R_cam.T @ (point - c.t_cam).T).T @ R_T.T + t_T
+        point = np.einsum("nij,nj->ni", R_TM, point - c.t_cam) + t_T[target]
         point = p[0] + _rotate(a1, point - p[0], -q1)
 
         def flat(w: np.ndarray) -> np.ndarray:  # the projection on the plane normal to u
-            return w - np.outer(w @ u, u) if w.ndim == 2 else w - np.dot(w, u) * u
+            return w - (w @ u)[..., None] * u
 
         e, f, d = flat(p[2] - p[1]), flat(p[3] - p[2]), flat(point - p[1])
+        n = len(q1)
         roots, ok = _roots(
-            np.full(len(q1), 2.0 * np.dot(e, f)),
-            np.full(len(q1), 2.0 * np.dot(e, _cross(u, f))),
-            _dot(d, d) - np.dot(e, e) - np.dot(f, f),
+            np.full(n, 2.0 * np.dot(e, f)), np.full(n, 2.0 * np.dot(e, _cross(u, f))), _dot(d, d) - e @ e - f @ f
         )
         rows, phi3 = _branch(roots, ok)
-        phi2 = _angle(u, e + _rotate(u, np.broadcast_to(f, (len(rows), 3)), phi3), d[rows])
+        phi2 = _angle(u, e + _rotate(u, f, phi3), d[rows])
         phi4 = theta[rows] - phi2 - phi3
         s = self._sign
         angles = np.column_stack([q1[rows], s[0] * phi2, s[1] * phi3, s[2] * phi4, q5[rows], q6[rows]])
-        return c.finish(angles, reference, R_T, t_T)
-
-    def near(self, T: np.ndarray, previous: np.ndarray, *, within: float) -> np.ndarray:
-        """The solutions to track a path from ``previous`` (6,) with: all of them (:meth:`solve`;
-        ``within`` [rad] matters only to the Franka shape)."""
-        return self.solve(T, previous)
+        return c.finish(angles, reference, R_T, t_T, target[rows])
 
 
 class FrankaIK:
@@ -321,88 +347,97 @@ class FrankaIK:
         steps = int(np.ceil((chain.upper[6] - chain.lower[6]) / q7_step))
         self.q7_grid = np.linspace(chain.lower[6], chain.upper[6], steps + 1)
         """The joint-7 samples [rad]: the range in equal steps of at most ``q7_step``."""
+        half = int(np.ceil(FRANKA_TRACK_WINDOW / q7_step))
+        self._window = q7_step * np.arange(-half, half + 1)  # around joint 7 where it is (track)
 
     def solve(self, T: np.ndarray, reference: np.ndarray, *, q7: np.ndarray | None = None) -> np.ndarray:
         """Every configuration (M, 7) within the limits putting the camera at ``T`` (4, 4) with
         joint 7 at one of ``q7`` [rad] (default :attr:`q7_grid` and ``reference``'s)."""
+        q7 = np.append(self.q7_grid, reference[6]) if q7 is None else np.asarray(q7, dtype=float)
+        return self.solve_targets(T[None], reference, q7[None])[0]
+
+    def track(self, Ts: np.ndarray, previous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The solutions to track a path of targets ``Ts`` (K, 4, 4) from ``previous`` (7,) with:
+        joint 7 within :data:`FRANKA_TRACK_WINDOW` of where it is, on the grid's step around it."""
+        c = self.chain
+        q7 = np.clip(previous[6] + self._window, c.lower[6], c.upper[6])
+        return self.solve_targets(Ts, previous, np.broadcast_to(q7, (len(Ts), len(q7))))
+
+    def solve_targets(self, Ts: np.ndarray, reference: np.ndarray, q7: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`solve` for several targets ``Ts`` (K, 4, 4), target k with joint 7 at each of
+        ``q7[k]`` (K, S) [rad]: the solutions (M, 7) and the target of each (M,)."""
         c = self.chain
         p, a = c.points, c.axes
         S = self._shoulder
-        R_T, t_T = T[:3, :3], T[:3, 3]
-        q7 = np.append(self.q7_grid, reference[6]) if q7 is None else np.asarray(q7, dtype=float)
-        q7 = q7 - c.zero[6]
+        R_T, t_T = Ts[:, :3, :3], Ts[:, :3, 3]
+        target = np.repeat(np.arange(len(Ts)), q7.shape[1])
+        q7 = q7.ravel() - c.zero[6]
         # link 6's pose H = T M^-1 E7^-1: the wrist point W and axis 6
-        R_H = (R_T @ c.R_cam.T) @ _rotation(a[6], -q7)
-        wrist = p[6] + _rotate(a[6], np.broadcast_to(self._wrist - p[6], (len(q7), 3)), -q7)
-        wrist = (wrist - c.t_cam) @ c.R_cam @ R_T.T + t_T
+        R_TM = R_T[target] @ c.R_cam.T
+        R_H = R_TM @ _rotation(a[6], -q7)
+        wrist = p[6] + _rotate(a[6], self._wrist - p[6], -q7)
+        wrist = np.einsum("nij,nj->ni", R_TM, wrist - c.t_cam) + t_T[target]
         axis6 = R_H @ a[5]
         # joint 4: |E4 W0 - S| = |W - S|
         h, r, a4 = p[3] - S, self._wrist - p[3], a[3]
         k = np.dot(a4, h) * np.dot(a4, r)
-        n_q7 = len(q7)
+        n = len(q7)
         roots, ok = _roots(
-            np.full(n_q7, 2.0 * (np.dot(h, r) - k)),
-            np.full(n_q7, 2.0 * np.dot(h, _cross(a4, r))),
+            np.full(n, 2.0 * (np.dot(h, r) - k)),
+            np.full(n, 2.0 * np.dot(h, _cross(a4, r))),
             _dot(wrist - S, wrist - S) - np.dot(h, h) - np.dot(r, r) - 2.0 * k,
         )
         rows, q4 = _branch(roots, ok)
         keep = c.admissible(3, q4)
         rows, q4 = rows[keep], q4[keep]
-        q7, R_H, wrist, axis6 = q7[rows], R_H[rows], wrist[rows], axis6[rows]
-        elbow_wrist = p[3] + _rotate(a4, np.broadcast_to(r, (len(q4), 3)), q4)  # E4 W0
-        b5 = _rotate(a4, np.broadcast_to(a[4], (len(q4), 3)), q4)
+        if not len(rows):  # the wrist out of the elbow's reach (at every sample): no solution
+            return np.empty((0, 7)), np.empty(0, dtype=int)
+        target, q7, R_H, wrist, axis6 = target[rows], q7[rows], R_H[rows], wrist[rows], axis6[rows]
+        elbow_wrist = p[3] + _rotate(a4, r, q4)  # E4 W0
+        b5 = _rotate(a4, a[4], q4)
         # the shoulder's rotation: the least one turning E4 W0 - S to W - S, then a swivel about W - S
         m = elbow_wrist - S
         m /= np.linalg.norm(m, axis=1, keepdims=True)
-        n = wrist - S
-        n /= np.linalg.norm(n, axis=1, keepdims=True)
-        cross, cosine = _cross(m, n), _dot(m, n)
+        w = wrist - S
+        w /= np.linalg.norm(w, axis=1, keepdims=True)
+        cross, cosine = _cross(m, w), _dot(m, w)
         K = np.zeros((len(m), 3, 3))
         K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -cross[:, 2], cross[:, 1], -cross[:, 0]
         K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = cross[:, 2], -cross[:, 1], cross[:, 0]
         with np.errstate(divide="ignore", invalid="ignore"):  # opposite directions: dropped below
             R_ref = np.eye(3) + K + (K @ K) / (1.0 + cosine)[:, None, None]
-        # the swivel phi: Rot(n, phi) R_ref b5 keeps axis 5's angle to axis 6
+        # the swivel phi: Rot(w, phi) R_ref b5 keeps axis 5's angle to axis 6
         b = np.einsum("nij,nj->ni", R_ref, b5)
-        nb, na = _dot(n, b), _dot(n, axis6)
-        roots, ok = _roots(_dot(b, axis6) - nb * na, _dot(_cross(n, b), axis6), np.dot(a[4], a[5]) - nb * na)
+        wb, wa = _dot(w, b), _dot(w, axis6)
+        roots, ok = _roots(_dot(b, axis6) - wb * wa, _dot(_cross(w, b), axis6), np.dot(a[4], a[5]) - wb * wa)
         rows, phi = _branch(roots, ok & (cosine > -1.0 + 1e-9)[:, None])
-        q7, q4, R_H, axis6 = q7[rows], q4[rows], R_H[rows], axis6[rows]
-        R123 = _rotation(n[rows], phi) @ R_ref[rows]
+        target, q7, q4, R_H, axis6 = target[rows], q7[rows], q4[rows], R_H[rows], axis6[rows]
+        R123 = _rotation(w[rows], phi) @ R_ref[rows]
         # joints 1-3: R123 = Rot(a1, q1) Rot(a2, q2) Rot(a3, q3)
         a1, a2, a3 = a[0], a[1], a[2]
         v = R123 @ a3
         k = np.dot(a2, a1) * np.dot(a2, a3)
-        roots, ok = _roots(np.full(len(v), np.dot(a1, a3) - k), np.full(len(v), np.dot(a1, _cross(a2, a3))), v @ a1 - k)
+        n = len(v)
+        roots, ok = _roots(np.full(n, np.dot(a1, a3) - k), np.full(n, np.dot(a1, _cross(a2, a3))), v @ a1 - k)
         rows, q2 = _branch(roots, ok)
         keep = c.admissible(1, q2)
         rows, q2 = rows[keep], q2[keep]
         R123, v = R123[rows], v[rows]
-        q1 = _angle(a1, _rotate(a2, np.broadcast_to(a3, (len(q2), 3)), q2), v)
+        q1 = _angle(a1, _rotate(a2, a3, q2), v)
         R12 = _rotation(a1, q1) @ _rotation(a2, q2)
         x3 = _cross(a3, a2)
         q3 = _angle(a3, x3, np.einsum("nji,nj->ni", R12, R123 @ x3))
         keep = c.admissible(0, q1) & c.admissible(2, q3)
         rows, q1, q2, q3, R123 = rows[keep], q1[keep], q2[keep], q3[keep], R123[keep]
-        q7, q4, R_H, axis6 = q7[rows], q4[rows], R_H[rows], axis6[rows]
+        target, q7, q4, R_H, axis6 = target[rows], q7[rows], q4[rows], R_H[rows], axis6[rows]
         # joints 5 and 6: axis 6 turned about axis 5 to its place, then link 6's rotation about axis 6
-        R4 = _rotation(a4, q4)
-        R1234 = R123 @ R4
+        R1234 = R123 @ _rotation(a4, q4)
         q5 = _angle(R1234 @ a[4], R1234 @ a[5], axis6)
         R6 = np.swapaxes(R1234 @ _rotation(a[4], q5), 1, 2) @ R_H
         x6 = _cross(a[5], a[4])
         q6 = _angle(a[5], x6, R6 @ x6)
         angles = np.column_stack([q1, q2, q3, q4, q5, q6, q7])
-        return c.finish(angles, reference, R_T, t_T)
-
-    def near(self, T: np.ndarray, previous: np.ndarray, *, within: float) -> np.ndarray:
-        """The solutions to track a path from ``previous`` (7,) with: those with joint 7 where it
-        is, when one of them is within ``within`` [rad] of ``previous`` in every joint; else all
-        of them (:meth:`solve`, joint 7 on the grid)."""
-        kept = self.solve(T, previous, q7=previous[6:])
-        if len(kept) and np.min(np.max(np.abs(kept - previous), axis=1)) <= within:
-            return kept
-        return self.solve(T, previous)
+        return c.finish(angles, reference, R_T, t_T, target)
 
 
 def arm_ik(model: mujoco.MjModel, qpos: np.ndarray, qpos_ids: np.ndarray, site: int, name: str) -> URIK | FrankaIK:

@@ -299,36 +299,58 @@ class MotionPlanner:
         None if lost or in collision, found out segment by segment as the line is tracked (a
         colliding path stops at its first colliding segment).
 
-        Waypoints are 1 cm or 2 degrees apart; at each the closed form's solution nearest the
-        previous configuration is taken (:meth:`_track`); a joint moving more than
-        :attr:`max_jump` between two waypoints (a change of branch) loses the line.
+        Waypoints are 1 cm or 2 degrees apart; at each the solution nearest the previous
+        configuration is taken, of those the closed form gives for the waypoints ahead at once
+        (:meth:`~apvlm.world.sim.analytic_ik.FrankaIK.track`: the Franka's joint 7 near where
+        it is), solved again from a waypoint where none is within :attr:`max_jump` of the
+        previous configuration in every joint, then (the Franka) with joint 7 anywhere on its
+        grid. A waypoint with no solution within :attr:`max_jump` (a change of branch) loses the
+        line.
         """
         T_start = self.camera_pose(q_start)
         distance = float(np.linalg.norm(T_goal[:3, 3] - T_start[:3, 3]))
         angle = rotation_angle(T_start[:3, :3], T_goal[:3, :3])
         n = max(2, int(np.ceil(max(distance / 0.01, angle / np.deg2rad(2.0)))))
+        fractions = np.linspace(0.0, 1.0, n + 1)[1:]
+        waypoints = np.array(
+            [
+                make_transform(slerp(T_start[:3, :3], T_goal[:3, :3], s), (1 - s) * T_start[:3, 3] + s * T_goal[:3, 3])
+                for s in fractions
+            ]
+        )
+        previous = q_start[self.built.qpos_ids]
+        solutions, which = self._ik.track(waypoints, previous)
+        first = 0  # the waypoint those solutions start at
         path, segments = [q_start], []
-        for s in np.linspace(0.0, 1.0, n + 1)[1:]:
-            T = make_transform(slerp(T_start[:3, :3], T_goal[:3, :3], s), (1 - s) * T_start[:3, 3] + s * T_goal[:3, 3])
-            q = self._track(path[-1], T)
-            if q is None or np.max(np.abs(q - path[-1])) > self.max_jump:
-                return None
+        for k in range(n):
+            arm = self._nearest(solutions[which == k - first], previous)
+            if arm is None:  # lost where the solutions were found: solve the rest from here
+                solutions, which = self._ik.track(waypoints[k:], previous)
+                first = k
+                arm = self._nearest(solutions[which == 0], previous)
+            if arm is None:
+                arm = self._nearest(self._ik.solve(waypoints[k], previous), previous)
+                if arm is None:
+                    return None
+                solutions, which = self._ik.track(waypoints[k:], arm)
+                first = k
+            q = self._configuration(path[-1], arm)
             segment = self._segment(path[-1], q)[:-1]
             if self._first_collision(segment):
                 return None
             path.append(q)
             segments.append(segment)
+            previous = arm
         if self.contacts(path[-1]):
             return None
         return np.vstack([*segments, path[-1][None]])
 
-    def _track(self, q_previous: np.ndarray, T: np.ndarray) -> np.ndarray | None:
-        """The solution for ``T`` nearest ``q_previous`` in joint space (the Franka's first sought
-        with joint 7 where it is, see :meth:`~apvlm.world.sim.analytic_ik.FrankaIK.near`); None
-        when there is none."""
-        previous = q_previous[self.built.qpos_ids]
-        solutions = self._ik.near(T, previous, within=self.max_jump)
+    def _nearest(self, solutions: np.ndarray, previous: np.ndarray) -> np.ndarray | None:
+        """Of ``solutions`` (M, n) (each joint in its representation nearest ``previous``), the
+        one nearest ``previous`` (n,) in joint space, if it is within :attr:`max_jump` in every
+        joint; else None."""
+        solutions, _ = self._ik.chain.represent(solutions, previous)
         if not len(solutions):
             return None
         best = solutions[int(np.argmin(np.linalg.norm(solutions - previous, axis=1)))]
-        return self._configuration(q_previous, best)
+        return best if float(np.max(np.abs(best - previous))) <= self.max_jump else None
