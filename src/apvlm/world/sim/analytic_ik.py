@@ -90,6 +90,16 @@ def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     return R
 
 
+def _then(R: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """``R @ Rot(axis, angle)`` for rotations ``R`` (N, 3, 3) and one unit ``axis`` (3,), as
+    ``R + s R K + (1 - c) R K^2`` (K: the axis' cross-product matrix): two products with a
+    constant 3x3 matrix instead of a batch of 3x3 products."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    flat = np.ascontiguousarray(R).reshape(-1, 3)
+    s, c = np.sin(angle)[:, None, None], 1.0 - np.cos(angle)[:, None, None]
+    return R + s * (flat @ K).reshape(R.shape) + c * (flat @ (K @ K)).reshape(R.shape)
+
+
 def _angle(axis: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """The angle [rad] about the unit ``axis`` turning ``u``'s projection on its normal plane to ``v``'s."""
     return np.arctan2(_dot(axis, _cross(u, v)), _dot(u, v) - _dot(axis, u) * _dot(axis, v))
@@ -153,9 +163,11 @@ class Chain:
         R = np.broadcast_to(np.eye(3), (len(q), 3, 3))
         t = np.zeros((len(q), 3))
         for axis, point, angle in zip(self.axes, self.points, q.T, strict=True):
-            R_joint = _rotation(axis, angle)
-            t = t + np.einsum("nij,nj->ni", R, point - R_joint @ point)
-            R = R @ R_joint
+            # about the axis through ``point``: t += R (point - Rot point), Rot = I + s K + (1 - c) K^2
+            K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+            s, c = np.sin(angle)[:, None], 1.0 - np.cos(angle)[:, None]
+            t = t - s * (R @ (K @ point)) - c * (R @ (K @ K @ point))
+            R = _then(R, axis, angle)
         return R @ self.R_cam, t + R @ self.t_cam
 
     def admissible(self, joint: int, angle: np.ndarray) -> np.ndarray:
@@ -298,8 +310,7 @@ class URIK:
         v = np.einsum("nji,nj->ni", R_TM, u1)
         q6 = _angle(a6, v, _rotate(a5, u, -q5))
         # joints 2-4 give G = E1^-1 T M^-1 E6^-1 E5^-1: its rotation about u, and where it puts axis 4
-        R5, R6, R1 = _rotation(a5, q5), _rotation(a6, q6), _rotation(a1, q1)
-        R_G = np.swapaxes(R1, 1, 2) @ R_TM @ np.swapaxes(R6, 1, 2) @ np.swapaxes(R5, 1, 2)
+        R_G = _then(_then(_rotation(a1, -q1) @ R_TM, a6, -q6), a5, -q5)
         x = _cross(u, a1)
         theta = _angle(u, x, R_G @ x)
         point = p[4] + _rotate(a5, p[3] - p[4], -q5)
@@ -374,7 +385,7 @@ class FrankaIK:
         q7 = q7.ravel() - c.zero[6]
         # link 6's pose H = T M^-1 E7^-1: the wrist point W and axis 6
         R_TM = R_T[target] @ c.R_cam.T
-        R_H = R_TM @ _rotation(a[6], -q7)
+        R_H = _then(R_TM, a[6], -q7)
         wrist = p[6] + _rotate(a[6], self._wrist - p[6], -q7)
         wrist = np.einsum("nij,nj->ni", R_TM, wrist - c.t_cam) + t_T[target]
         axis6 = R_H @ a[5]
@@ -413,6 +424,17 @@ class FrankaIK:
         rows, phi = _branch(roots, ok & (cosine > -1.0 + 1e-9)[:, None])
         target, q7, q4, R_H, axis6 = target[rows], q7[rows], q4[rows], R_H[rows], axis6[rows]
         R123 = _rotation(w[rows], phi) @ R_ref[rows]
+        # joints 5 and 6 (before the shoulder's two solutions, which share them): axis 6 turned
+        # about axis 5 to its place, then link 6's rotation about axis 6
+        R1234 = _then(R123, a4, q4)
+        q5 = _angle(R1234 @ a[4], R1234 @ a[5], axis6)
+        R6 = np.swapaxes(_then(R1234, a[4], q5), 1, 2) @ R_H
+        x6 = _cross(a[5], a[4])
+        q6 = _angle(a[5], x6, R6 @ x6)
+        keep = c.admissible(4, q5) & c.admissible(5, q6)
+        if not np.any(keep):  # the wrist's joints out of their limits: no solution
+            return np.empty((0, 7)), np.empty(0, dtype=int)
+        target, q7, q4, q5, q6, R123 = target[keep], q7[keep], q4[keep], q5[keep], q6[keep], R123[keep]
         # joints 1-3: R123 = Rot(a1, q1) Rot(a2, q2) Rot(a3, q3)
         a1, a2, a3 = a[0], a[1], a[2]
         v = R123 @ a3
@@ -424,18 +446,12 @@ class FrankaIK:
         rows, q2 = rows[keep], q2[keep]
         R123, v = R123[rows], v[rows]
         q1 = _angle(a1, _rotate(a2, a3, q2), v)
-        R12 = _rotation(a1, q1) @ _rotation(a2, q2)
+        R12 = _then(_rotation(a1, q1), a2, q2)
         x3 = _cross(a3, a2)
         q3 = _angle(a3, x3, np.einsum("nji,nj->ni", R12, R123 @ x3))
         keep = c.admissible(0, q1) & c.admissible(2, q3)
-        rows, q1, q2, q3, R123 = rows[keep], q1[keep], q2[keep], q3[keep], R123[keep]
-        target, q7, q4, R_H, axis6 = target[rows], q7[rows], q4[rows], R_H[rows], axis6[rows]
-        # joints 5 and 6: axis 6 turned about axis 5 to its place, then link 6's rotation about axis 6
-        R1234 = R123 @ _rotation(a4, q4)
-        q5 = _angle(R1234 @ a[4], R1234 @ a[5], axis6)
-        R6 = np.swapaxes(R1234 @ _rotation(a[4], q5), 1, 2) @ R_H
-        x6 = _cross(a[5], a[4])
-        q6 = _angle(a[5], x6, R6 @ x6)
+        rows, q1, q2, q3 = rows[keep], q1[keep], q2[keep], q3[keep]
+        target, q4, q5, q6, q7 = target[rows], q4[rows], q5[rows], q6[rows], q7[rows]
         angles = np.column_stack([q1, q2, q3, q4, q5, q6, q7])
         return c.finish(angles, reference, R_T, t_T, target)
 
