@@ -73,7 +73,7 @@ def test_motion_ends_where_the_next_view_was_taken(episode, tmp_path):
         episode, fps=5.0, out=tmp_path / "ep.gif", view_s=0.2, overlay_s=0.2, end_s=0.2, captions=False, force_gif=True
     )
     assert result.path.suffix == ".gif"
-    frames = iio.imread(result.path, index=None)
+    frames = _gif_frames(result.path, 5.0)
     assert len(frames) == result.frames
     # Frame layout: view, overlay, motion frames, then the next view (a still of the recorded image).
     first_motion = motion_frame_count(record.steps[0].motion.duration, 5.0)
@@ -81,6 +81,20 @@ def test_motion_ends_where_the_next_view_was_taken(episode, tmp_path):
     recorded = cv2.cvtColor(cv2.imread(str(episode / record.steps[1].view)), cv2.COLOR_BGR2RGB).astype(int)
     # GIF palettes cost a little colour; a wrong pose would move the markers and objects entirely.
     assert np.abs(arrived - recorded).mean() < 6.0
+
+
+def _gif_frames(path: Path, fps: float) -> np.ndarray:
+    """A GIF's frames, one per 1/fps s: the writer merges a frame identical to the one before
+    (the arrival at a view renders the recorded image exactly) into one of twice the duration."""
+    from PIL import Image
+
+    frames = iio.imread(path, index=None)
+    with Image.open(path) as gif:
+        durations = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            durations.append(gif.info["duration"])
+    return np.repeat(frames, [round(d * fps / 1000.0) for d in durations], axis=0)
 
 
 def test_episode_video_writer_checks_frames(tmp_path):
