@@ -42,8 +42,8 @@ ROBOTS: tuple[str, ...] = tuple(_ROBOT_SPECS)
 
 
 def simulator() -> type[SimWorld]:
-    """The simulated world's class, its module imported on first call (MuJoCo, the IK solver:
-    about half a second)."""
+    """The simulated world's class, its module imported on first call (MuJoCo, the renderer and
+    the planner)."""
     from apvlm.world.sim.world import SimWorld
 
     return SimWorld
