@@ -78,8 +78,7 @@ def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotations by ``angle`` (...) [rad] about the unit ``axis`` (3,) or (..., 3)."""
     c, s = np.cos(angle), np.sin(angle)
     if np.ndim(axis) == 1:  # one axis for all: R = I + s K + (1 - c) K^2, K its cross-product matrix
-        x, y, z = (float(v) for v in axis)
-        K = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+        K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
         return np.eye(3) + s[..., None, None] * K + (1.0 - c)[..., None, None] * (K @ K)
     x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
     C = 1.0 - c
