@@ -141,3 +141,62 @@ def test_the_papers_xy_labels_drop_the_level_from_the_labels_and_the_colours() -
         assert papers_boxes[i][2] - papers_boxes[i][0] < ours_boxes[i][2] - ours_boxes[i][0]
     # no legend of level colours in the paper's drawing: its top-left corner is left as it was
     assert np.array_equal(papers[:12, :12], blank[:12, :12]) and not np.array_equal(ours[:12, :12], blank[:12, :12])
+
+
+def _place_by_the_rule(uv, size, gap, taken, image_wh):
+    """The label placement rule, written out one candidate and one obstacle at a time."""
+    w, h = size
+    u, v = int(round(uv[0])), int(round(uv[1]))
+    candidates = []
+    for far in (0, h + gap // 2, 2 * h + gap):
+        candidates += [
+            (u + gap, v - gap - h - far),
+            (u + gap, v + gap + far),
+            (u - gap - w, v - gap - h - far),
+            (u - gap - w, v + gap + far),
+            (u + gap + far // 2, v - h // 2),
+            (u - gap - w - far // 2, v - h // 2),
+        ]
+    best = None
+    for k, (x0, y0) in enumerate(candidates):
+        box = (x0, y0, x0 + w, y0 + h)
+        covered = 0
+        for t in taken:
+            ow = min(box[2], t[2]) - max(box[0], t[0])
+            oh = min(box[3], t[3]) - max(box[1], t[1])
+            covered += max(ow, 0) * max(oh, 0)
+        outside = (max(0, -x0) + max(0, box[2] - image_wh[0])) * h + (max(0, -y0) + max(0, box[3] - image_wh[1])) * w
+        if best is None or (covered + 2 * outside, k) < best[0]:
+            best = ((covered + 2 * outside, k), box)
+    return best[1]
+
+
+def test_a_label_goes_to_the_first_free_side_else_the_least_covered_one() -> None:
+    from apvlm.perception.drawing import _place_label
+
+    size, gap, wh = (40, 12), 4, (400, 300)
+    free = _place_label(np.array([200.0, 150.0]), size, gap, np.empty((0, 4)), wh)
+    assert free == (204, 134, 244, 146)  # above right, the first candidate
+    # above right taken: below right, the next one
+    assert _place_label(np.array([200.0, 150.0]), size, gap, np.array([free]), wh) == (204, 154, 244, 166)
+    # at the top-right corner: the boxes that stay inside the image win over the nearer ones
+    corner = _place_label(np.array([395.0, 3.0]), size, gap, np.empty((0, 4)), wh)
+    assert corner == (351, 7, 391, 19)  # below left
+    # the two inner rings covered: pushed out to the outer one
+    rings = np.array([[150, 120, 250, 180]])
+    assert _place_label(np.array([200.0, 150.0]), size, gap, rings, wh) == (204, 106, 244, 118)
+
+
+def test_label_placement_is_the_rule_on_random_crowds() -> None:
+    from apvlm.perception.drawing import _place_label
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        wh = (int(rng.integers(100, 700)), int(rng.integers(100, 500)))
+        uv = rng.uniform(-20, max(wh) + 20, size=2)
+        size = (int(rng.integers(10, 80)), int(rng.integers(6, 20)))
+        gap = int(rng.integers(2, 8))
+        corners = rng.integers(-30, max(wh) + 30, size=(int(rng.integers(0, 40)), 2))
+        taken = np.column_stack([corners, corners + rng.integers(1, 60, size=corners.shape)])
+        expected = _place_by_the_rule(uv, size, gap, [tuple(t) for t in taken.tolist()], wh)
+        assert _place_label(uv, size, gap, taken, wh) == expected

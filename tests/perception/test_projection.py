@@ -51,3 +51,31 @@ def test_distorted_lens_projects_like_opencv() -> None:
     ok = proj.in_image
     assert ok.sum() >= 12
     np.testing.assert_allclose(proj.uv[ok], expected.reshape(-1, 2)[ok], atol=1e-6)
+
+
+def test_line_segments_are_clipped_to_the_near_plane_and_the_image_and_keep_their_lines_order() -> None:
+    from apvlm.perception.projection import NEAR_M, line_segments_px
+
+    a = np.array(
+        [
+            [0.0, 0.0, 1.0],  # 0: wholly inside the image
+            [0.0, 0.0, -1.0],  # 1: from behind the camera to in front of it: cut at the near plane
+            [0.0, 0.0, -1.0],  # 2: wholly behind: no segment
+            [-10.0, 0.0, 1.0],  # 3: across the image from far left to far right: cut at both edges
+            [5.0, 5.0, 1.0],  # 4: wholly outside the image: no segment
+        ]
+    )
+    b = np.array([[0.1, 0.1, 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, -0.5], [10.0, 0.0, 1.0], [6.0, 5.0, 1.0]])
+    line, p, q = line_segments_px(a, b, INTR, pieces=1)
+    assert line.tolist() == [0, 1, 3]
+    np.testing.assert_allclose(p[0], [INTR.cx, INTR.cy])
+    np.testing.assert_allclose(q[0], [INTR.cx + 30.0, INTR.cy + 30.0])
+    # the near plane cut: (0, 0, NEAR_M) projects onto the principal point, like (0, 0, 1)
+    np.testing.assert_allclose(p[1], [INTR.cx, INTR.cy])
+    assert NEAR_M > 0
+    np.testing.assert_allclose([p[2], q[2]], [[-0.5, INTR.cy], [INTR.width - 0.5, INTR.cy]])
+    # pieces: each line in as many segments, in order from a to b, end to end
+    line, p, q = line_segments_px(a[:1], b[:1], INTR, pieces=4)
+    assert line.tolist() == [0, 0, 0, 0]
+    np.testing.assert_allclose(p[1:], q[:-1])
+    np.testing.assert_allclose([p[0], q[-1]], [[INTR.cx, INTR.cy], [INTR.cx + 30.0, INTR.cy + 30.0]])

@@ -68,26 +68,30 @@ def _fixed(p: np.ndarray) -> tuple[int, int]:
     return int(round(p[0] * (1 << _SHIFT))), int(round(p[1] * (1 << _SHIFT)))
 
 
+def _fixed_all(points: np.ndarray) -> list[tuple[int, int]]:
+    """:func:`_fixed` of each of (N, 2) points: ``np.rint`` rounds half to even, as ``round`` does."""
+    return [(int(x), int(y)) for x, y in np.rint(points * (1 << _SHIFT)).astype(np.int64)]
+
+
 def _level_color(style: OverlayStyle, grid: Grid, level: int, *, levels: bool = True) -> tuple[int, int, int]:
     if grid.shape[2] == 1 or not levels:
         return style.plane_color
     return style.level_colors[level % len(style.level_colors)]
 
 
-def _overlap(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> int:
-    w = min(a[2], b[2]) - max(a[0], b[0])
-    h = min(a[3], b[3]) - max(a[1], b[1])
-    return max(w, 0) * max(h, 0)
-
-
 def _place_label(
     uv: np.ndarray,
     size: tuple[int, int],
     gap: int,
-    taken: list[tuple[int, int, int, int]],
+    taken: np.ndarray,
     image_wh: tuple[int, int],
 ) -> tuple[int, int, int, int]:
-    """Box (x0, y0, x1, y1) for a label of ``size`` next to ``uv``: the free side, else the least crowded."""
+    """Box (x0, y0, x1, y1) for a label of ``size`` next to ``uv``: the free side, else the least crowded.
+
+    ``taken`` is (M, 4): the boxes (x0, y0, x1, y1) it should not cover. A candidate box scores
+    its area of overlap with them summed, plus twice its area outside the image; the lowest
+    score wins, and of equal ones the earliest candidate.
+    """
     w, h = size
     u, v = int(round(uv[0])), int(round(uv[1]))
     candidates = []
@@ -102,19 +106,24 @@ def _place_label(
             (u + gap + far // 2, v - h // 2),  # right
             (u - gap - w - far // 2, v - h // 2),  # left
         ]
-    scored = []
-    for k, (x0, y0) in enumerate(candidates):
-        box = (x0, y0, x0 + w, y0 + h)
-        outside = (max(0, -x0) + max(0, box[2] - image_wh[0])) * h + (max(0, -y0) + max(0, box[3] - image_wh[1])) * w
-        # k breaks ties: the earlier (nearer) candidate wins.
-        scored.append(((sum(_overlap(box, t) for t in taken) + 2 * outside, k), box))
-    return min(scored)[1]
+    x0, y0 = np.array(candidates, dtype=np.int64).T
+    x1, y1 = x0 + w, y0 + h
+    t = np.asarray(taken, dtype=np.int64).reshape(-1, 4)
+    ow = np.minimum(x1[:, None], t[:, 2]) - np.maximum(x0[:, None], t[:, 0])
+    oh = np.minimum(y1[:, None], t[:, 3]) - np.maximum(y0[:, None], t[:, 1])
+    overlap = (np.maximum(ow, 0) * np.maximum(oh, 0)).sum(axis=1)
+    outside = (np.maximum(0, -x0) + np.maximum(0, x1 - image_wh[0])) * h + (
+        np.maximum(0, -y0) + np.maximum(0, y1 - image_wh[1])
+    ) * w
+    k = int(np.argmin(overlap + 2 * outside))  # the first of equal scores: the nearer candidate
+    return int(x0[k]), int(y0[k]), int(x1[k]), int(y1[k])
 
 
-def _dot_box(uv: np.ndarray, radius: int) -> tuple[int, int, int, int]:
-    """Box (x0, y0, x1, y1) [px] around a vertex dot of ``radius`` at ``uv``, with a pixel to spare."""
-    lo, hi = uv - radius - 1, uv + radius + 2
-    return int(lo[0]), int(lo[1]), int(hi[0]), int(hi[1])
+def _dot_boxes(uv: np.ndarray, radius: int) -> np.ndarray:
+    """(N, 4) boxes (x0, y0, x1, y1) [px] around vertex dots of ``radius`` at (N, 2) ``uv``, with a
+    pixel to spare (truncated towards zero, as ``int`` does)."""
+    uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+    return np.concatenate([uv - radius - 1, uv + radius + 2], axis=1).astype(np.int64)
 
 
 def _put_text(
@@ -173,25 +182,23 @@ def draw_grid(
     p_cam = grid.positions_base @ T_cam_base[:3, :3].T + T_cam_base[:3, 3]
     edges = grid.edges()
     level_of = np.array([v.index[2] for v in grid.vertices])
-    order = np.argsort([-np.mean(p_cam[e, 2]) for e in edges], kind="stable")
-    segments = []
-    for k in order:
-        a, b = edges[k]
-        color = _level_color(style, grid, int(min(level_of[a], level_of[b])), levels=levels)
-        vertical = level_of[a] != level_of[b]
-        for p, q in line_segments_px(p_cam[a], p_cam[b], intrinsics, pieces=pieces):
-            segments.append((p, q, color, vertical))
-    for p, q, _, vertical in segments:
-        cv2.line(out, _fixed(p), _fixed(q), outline, halo_t if not vertical else halo_t - 1, cv2.LINE_AA, _SHIFT)
-    for p, q, color, vertical in segments:
-        cv2.line(out, _fixed(p), _fixed(q), color, line_t if not vertical else max(1, line_t - 1), cv2.LINE_AA, _SHIFT)
+    level_color = [_level_color(style, grid, k, levels=levels) for k in range(nz)]
+    order = np.argsort(-p_cam[edges, 2].mean(axis=1), kind="stable")
+    edges = edges[order]
+    line, p, q = line_segments_px(p_cam[edges[:, 0]], p_cam[edges[:, 1]], intrinsics, pieces=pieces)
+    low = np.minimum(level_of[edges[:, 0]], level_of[edges[:, 1]])[line]
+    vertical = (level_of[edges[:, 0]] != level_of[edges[:, 1]])[line]
+    segments = list(zip(_fixed_all(p), _fixed_all(q), low.tolist(), vertical.tolist()))
+    for a, b, _, up in segments:
+        cv2.line(out, a, b, outline, halo_t if not up else halo_t - 1, cv2.LINE_AA, _SHIFT)
+    for a, b, k, up in segments:
+        cv2.line(out, a, b, level_color[k], line_t if not up else max(1, line_t - 1), cv2.LINE_AA, _SHIFT)
 
     visible = [int(i) for i in projection.ids[projection.in_image]]
     visible.sort(key=lambda i: -projection.depth[i])
     visited = set(int(i) for i in visited_vertex_ids)
-    for i in visible:
-        centre = _fixed(projection.uv[i])
-        color = _level_color(style, grid, grid.vertices[i].index[2], levels=levels)
+    for i, centre in zip(visible, _fixed_all(projection.uv[visible].reshape(-1, 2))):
+        color = level_color[level_of[i]]
         if i in visited:
             ring = dot_r + max(3, int(round(3 * s)))
             cv2.circle(out, centre, ring << _SHIFT, outline, halo_t + 2, cv2.LINE_AA, _SHIFT)
@@ -208,23 +215,24 @@ def draw_grid(
         taken: list[tuple[int, int, int, int]] = []
         if style.legend and nz > 1 and levels:
             taken.append(_draw_legend(out, grid, style, s=s, visited=bool(visited), camera=camera_uv is not None))
+        # Nearest first: near vertices are the most spread out and the likeliest picks.
+        nearest_first = sorted(visible, key=lambda i: projection.depth[i])
         # Other vertices' dots are obstacles too: a label must not hide a vertex.
-        dots = {i: _dot_box(projection.uv[i], dot_r) for i in visible}
+        dots = _dot_boxes(projection.uv[nearest_first], dot_r)
         pad = max(1, int(round(2 * s)))
         gap = dot_r + max(1, int(round(s)))
         layer = out.copy()
         texts = []
-        # Nearest first: near vertices are the most spread out and the likeliest picks.
-        for i in sorted(visible, key=lambda i: projection.depth[i]):
+        for n, i in enumerate(nearest_first):
             vertex = grid.vertices[i]
             text = vertex.label if levels else "({}; {})".format(*vertex.index[:2])
             (tw, th), base = cv2.getTextSize(text, _FONT, font_scale, text_t)
-            obstacles = taken + [d for j, d in dots.items() if j != i]
+            obstacles = np.concatenate([np.array(taken, dtype=np.int64).reshape(-1, 4), dots[:n], dots[n + 1 :]])
             box = _place_label(projection.uv[i], (tw + 2 * pad, th + base + 2 * pad), gap, obstacles, (w_img, h_img))
             taken.append(box)
             label_boxes[i] = box
             cv2.rectangle(layer, box[:2], (box[2] - 1, box[3] - 1), outline, -1)
-            color = _level_color(style, grid, vertex.index[2], levels=levels)
+            color = level_color[vertex.index[2]]
             texts.append((text, (box[0] + pad, box[3] - pad - base), box, color))
         # Dark, semi-opaque boxes: the level-coloured text reads on any scene, and the scene
         # stays faintly visible beneath.

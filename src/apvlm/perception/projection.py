@@ -7,7 +7,6 @@ are split into pieces when the lens has distortion, so that they bend as the len
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 
 import cv2
@@ -114,58 +113,66 @@ def project_grid(grid: Grid, T_cam_base: np.ndarray, intrinsics: Intrinsics) -> 
     )
 
 
-def _clip_segment_near(a: np.ndarray, b: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """The part of the camera-frame segment a-b with z >= near, or None."""
-    if a[2] < near and b[2] < near:
-        return None
-    if a[2] < near:
-        a = a + (b - a) * (near - a[2]) / (b[2] - a[2])
-    elif b[2] < near:
-        b = b + (a - b) * (near - b[2]) / (a[2] - b[2])
-    return a, b
+def _clip_near(a: np.ndarray, b: np.ndarray, near: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The parts of the camera-frame segments a_k-b_k, each (E, 3), with z >= near, and which have one."""
+    a, b = a.copy(), b.copy()
+    kept = ~((a[:, 2] < near) & (b[:, 2] < near))
+    cut_a = kept & (a[:, 2] < near)
+    cut_b = kept & ~cut_a & (b[:, 2] < near)
+    for cut, p, q in ((cut_a, a, b), (cut_b, b, a)):
+        p0, q0 = p[cut], q[cut]
+        p[cut] = p0 + (q0 - p0) * (near - p0[:, 2:3]) / (q0[:, 2:3] - p0[:, 2:3])
+    return a, b, kept
 
 
-def _clip_segment_rect(
+def _clip_rect(
     p: np.ndarray, q: np.ndarray, lo: tuple[float, float], hi: tuple[float, float]
-) -> tuple[np.ndarray, np.ndarray] | None:
-    """Liang-Barsky clipping of the 2D segment p-q to the box [lo, hi], in float (no int overflow)."""
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Liang-Barsky clipping of the 2D segments p_k-q_k, each (S, 2), to the box [lo, hi], in float
+    (no int overflow): the clipped starts and ends, and which segments keep a part."""
     d = q - p
-    t0, t1 = 0.0, 1.0
-    for axis in range(2):
-        for num, den in ((p[axis] - lo[axis], -d[axis]), (hi[axis] - p[axis], d[axis])):
-            if den == 0.0:
-                if num < 0.0:
-                    return None
-                continue
-            t = num / den
-            if den < 0.0:
-                t0 = max(t0, t)
-            else:
-                t1 = min(t1, t)
-            if t0 > t1:
-                return None
-    return p + t0 * d, p + t1 * d
+    t0, t1 = np.zeros(len(p)), np.ones(len(p))
+    kept = np.ones(len(p), dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for axis in range(2):
+            for num, den in ((p[:, axis] - lo[axis], -d[:, axis]), (hi[axis] - p[:, axis], d[:, axis])):
+                flat = den == 0.0
+                kept &= ~(flat & (num < 0.0))
+                t = num / den
+                entering, leaving = ~flat & (den < 0.0), ~flat & (den > 0.0)
+                # t0 and t1 only ever narrow, so a segment they cross stays rejected
+                t0 = np.where(entering & (t > t0), t, t0)
+                t1 = np.where(leaving & (t < t1), t, t1)
+    kept &= t0 <= t1
+    return p + t0[:, None] * d, p + t1[:, None] * d, kept
 
 
 def line_segments_px(
     a_cam: np.ndarray, b_cam: np.ndarray, intrinsics: Intrinsics, *, pieces: int
-) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Pixel segments of the camera-frame line a-b [m], clipped to the near plane and the image.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel segments of the camera-frame lines a_k-b_k [m], clipped to the near plane and the image.
 
-    ``pieces`` > 1 splits the line before projecting, so that a distorted lens bends it.
+    ``pieces`` > 1 splits each line before projecting, so that a distorted lens bends it.
+
+    Args:
+        a_cam: (E, 3) start of each line, camera frame [m].
+        b_cam: (E, 3) its end.
+        intrinsics: The camera's intrinsics.
+        pieces: Pieces per line.
+
+    Returns:
+        ``(line, p, q)``: (S,) the line each segment is a piece of, (S, 2) its start and (S, 2)
+        its end [px]; lines in the order given, each line's pieces in order from a to b.
     """
-    clipped = _clip_segment_near(a_cam, b_cam, NEAR_M)
-    if clipped is None:
-        return []
-    a, b = clipped
-    points = a + np.linspace(0.0, 1.0, pieces + 1)[:, None] * (b - a)
-    uv = project_camera_points(points, intrinsics)
+    a_cam, b_cam = np.asarray(a_cam, dtype=float).reshape(-1, 3), np.asarray(b_cam, dtype=float).reshape(-1, 3)
+    a, b, in_front = _clip_near(a_cam, b_cam, NEAR_M)
+    lines = np.flatnonzero(in_front)
+    a, b = a[lines], b[lines]
+    points = a[:, None, :] + np.linspace(0.0, 1.0, pieces + 1)[None, :, None] * (b - a)[:, None, :]
+    uv = project_camera_points(points.reshape(-1, 3), intrinsics).reshape(len(lines), pieces + 1, 2)
+    p, q = uv[:, :-1].reshape(-1, 2), uv[:, 1:].reshape(-1, 2)
+    line = np.repeat(lines, pieces)
+    known = ~(np.isnan(p).any(axis=1) | np.isnan(q).any(axis=1))
     lo, hi = (-0.5, -0.5), (intrinsics.width - 0.5, intrinsics.height - 0.5)
-    out = []
-    for p, q in itertools.pairwise(uv):
-        if np.isnan(p).any() or np.isnan(q).any():
-            continue
-        segment = _clip_segment_rect(p, q, lo, hi)
-        if segment is not None:
-            out.append(segment)
-    return out
+    p, q, inside = _clip_rect(p[known], q[known], lo, hi)
+    return line[known][inside], p[inside], q[inside]
