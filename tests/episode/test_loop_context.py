@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 
@@ -102,7 +103,7 @@ def test_labels_xy_draws_the_papers_overlay_and_tells_the_policy_to_count_the_le
     seen = {}
     for labels in ("xyz", "xy"):
         episode, backend = _run(world, "3DD", [{"vertex": "(1; 1; 3)"}], labels=labels)
-        overlay = episode.steps[0].overlay
+        overlay = cv2.cvtColor(cv2.imdecode(np.frombuffer(episode.steps[0].packed[1], np.uint8), 1), cv2.COLOR_BGR2RGB)
         policy = next(text for name, text, _ in backend.sent if name != "AnalyzerReply")
         seen[labels] = (
             int(np.all(overlay == level_0, axis=-1).sum()),
@@ -144,3 +145,47 @@ def test_agent_config_refuses_unknown_labels_and_negative_history():
         AgentConfig(history_images=-1)
     with pytest.raises(ConfigError, match="whole number"):
         AgentConfig(history_images=1.5)
+
+
+def _decoded(png: bytes) -> np.ndarray:
+    return cv2.cvtColor(cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+
+
+@pytest.mark.slow
+def test_an_episode_keeps_its_steps_images_as_png_files_from_when_no_call_shows_them_again(world_factory):
+    from apvlm.vlm.image import image_sha256
+
+    world = world_factory("lego_cup_inclined", seed=0)
+    moves = [{"point": p, "rot_x_deg": 0} for p in ([1, 1, 2], [2, 1, 2], [2, 2, 2], [1, 2, 2])]
+    for k in (0, 2):
+        held: list[list[int]] = []  # at each step's end: which steps still hold pixels
+        steps: list = []
+        assert world.go_home().ok
+        backend = Scripted(world, moves)
+        cfg = AgentConfig(max_iterations=len(moves), confidence_threshold=1.1, history_images=k)
+
+        def on_step(step, steps=steps, held=held):
+            steps.append(step)
+            held.append([s.index for s in steps if s.observation.rgb.size])
+
+        episode = run_episode(
+            world,
+            backend.client(),
+            cfg,
+            space=action_space("3Dx"),
+            query=world.scene.query,
+            truth=world,
+            on_step=on_step,
+        )
+        # while step t runs, steps t-k .. t-1 keep their pixels for its calls (home stays o_0 in the loop)
+        assert held == [list(range(max(0, t - k), t + 1)) for t in range(5)]
+        for step in episode.steps:  # at the end, only the PNG files: pixels for pixels what was sent
+            assert step.observation.rgb.size == 0 and step.packed is not None
+            view, overlay = step.packed
+            sent = {c.prompt_name: c.image_hashes[0] for c in step.calls}
+            assert image_sha256(_decoded(view)) == sent["analyzer"]
+            if step.index < len(moves):
+                assert step.overlay is not None and step.overlay.size == 0
+                assert image_sha256(_decoded(overlay)) == sent["policy"]
+            else:
+                assert step.overlay is None and overlay is None

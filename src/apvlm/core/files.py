@@ -25,7 +25,7 @@ from apvlm.core.secrets import key_values, redact
 if TYPE_CHECKING:
     import numpy as np
 
-__all__ = ["append_line", "check_writable_folder", "write_atomic", "write_image"]
+__all__ = ["append_line", "check_writable_folder", "image_bytes", "write_atomic", "write_image"]
 
 
 def append_line(path: str | Path, line: str, *, sync: bool = True) -> None:
@@ -93,20 +93,34 @@ def write_atomic(path: str | Path, data: str | bytes) -> None:
         raise
 
 
+def image_bytes(bgr: np.ndarray, suffix: str = ".png") -> bytes:
+    """An image (BGR or grey, as OpenCV holds it) encoded as a file of the format ``suffix`` names.
+
+    Raises:
+        OSError: The image could not be encoded.
+    """
+    import cv2
+
+    ok, encoded = cv2.imencode(suffix, bgr)
+    if not ok:
+        raise OSError(errno.EINVAL, "the image cannot be encoded")
+    return encoded.tobytes()
+
+
 def write_image(path: str | Path, bgr: np.ndarray) -> None:
-    """Write an image (BGR or grey, as OpenCV holds it) in the format of ``path``'s suffix, as
-    :func:`write_atomic` writes: ``cv2.imwrite`` reports a failed write only by returning False.
+    """Write an image (BGR or grey, as OpenCV holds it) in the format of ``path``'s suffix
+    (:func:`image_bytes`), as :func:`write_atomic` writes: ``cv2.imwrite`` reports a failed write
+    only by returning False.
 
     Raises:
         OSError: The image could not be encoded or written; its ``filename`` is ``path``.
     """
-    import cv2
-
     path = Path(path)
-    ok, encoded = cv2.imencode(path.suffix or ".png", bgr)
-    if not ok:
-        raise OSError(errno.EINVAL, "the image cannot be encoded", str(path))
-    write_atomic(path, encoded.tobytes())
+    try:
+        data = image_bytes(bgr, path.suffix or ".png")
+    except OSError as error:
+        raise OSError(error.errno, error.strerror, str(path)) from None
+    write_atomic(path, data)
 
 
 def check_writable_folder(path: str | Path, *, what: str) -> None:

@@ -32,10 +32,12 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
+import cv2
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
 from apvlm.core.errors import ApvlmError, ConfigError
+from apvlm.core.files import image_bytes
 from apvlm.core.geometry import as_xyz
 from apvlm.episode.actions import (
     Action,
@@ -234,15 +236,29 @@ def _adapter(cls: type) -> TypeAdapter[Any]:
     return adapter
 
 
+_NO_PIXELS = np.empty((0, 0, 3), np.uint8)
+_NO_PIXELS.flags.writeable = False
+
+
+def png_file(rgb: np.ndarray) -> bytes:
+    """The PNG file of an (H, W, 3) uint8 RGB image, as an episode folder holds it."""
+    return image_bytes(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), ".png")
+
+
 @dataclass
 class Step:
     """One iteration of an episode.
 
+    A finished step's images are kept as the PNG files its episode folder will hold
+    (:meth:`pack`): a raw view and an overlay are 0.9 MiB each at 640 x 480, their PNGs tens
+    of kB, and an episode keeps every step until it is written.
+
     Attributes:
         index: Iteration number, 0 at home.
         T_base_cam: (4, 4) camera pose when the view was taken.
-        observation: The raw view.
-        overlay: The Enhanced Observation shown to the policy (None when not needed).
+        observation: The raw view; once packed, its ``rgb`` is an empty (0, 0, 3) array.
+        overlay: The Enhanced Observation shown to the policy (None when not needed); once
+            packed, an empty (0, 0, 3) array.
         overlay_source: Where the grid's pose came from (markers, fallback, kinematics).
         calls: The VLM calls of the iteration, in order.
         analysis: The analyzer's parsed verdict, or None.
@@ -250,6 +266,7 @@ class Step:
         action: The executed action, or None.
         motion: The executed motion (its camera path, length and duration), or None.
         outcome: What the iteration ended with (``answered``, ``moved``, ``no_action: ...``, ...).
+        packed: ``(view, overlay or None)`` PNG files of a packed step, else None.
     """
 
     index: int
@@ -263,6 +280,23 @@ class Step:
     action: Action | None = None
     motion: Motion | None = None
     outcome: str = ""
+    packed: tuple[bytes, bytes | None] | None = field(default=None, repr=False)
+
+    def png_files(self) -> tuple[bytes, bytes | None]:
+        """The step's view and overlay (None when it has none) as PNG files (:func:`png_file`):
+        a packed step's kept ones, else encoded now."""
+        if self.packed is not None:
+            return self.packed
+        return png_file(self.observation.rgb), None if self.overlay is None else png_file(self.overlay)
+
+    def pack(self) -> None:
+        """Keep the step's images as their PNG files only (:attr:`packed`) and let go of their
+        pixels; for a step no one will show again (PNG is lossless: the files decode to them)."""
+        if self.packed is None:
+            self.packed = self.png_files()
+            self.observation = dataclasses.replace(self.observation, rgb=_NO_PIXELS)
+            if self.overlay is not None:
+                self.overlay = _NO_PIXELS
 
     def try_motion(self, action: Action, motion: Motion, *, description: str | None = None) -> bool:
         """Note what became of moving by ``action`` (the attempt's line reads ``description``,
@@ -488,6 +522,12 @@ class _Agent:
         record = self._call(step, Request("one_call" if one_call else "policy", variables, images, reply_model=model))
         return record, record.reply_as(model)
 
+    def _pack_shown(self, t: int) -> None:
+        """Pack the steps before step ``t`` whose images no call of step ``t`` or later shows:
+        all but the last ``history_images`` after home (:meth:`_history`). o_0 stays in the loop."""
+        for step in self._steps[: max(0, t - self.config.history_images)]:
+            step.pack()
+
     def _history(self, step: Step) -> list[tuple[np.ndarray, str]]:
         """The raw views of the last ``history_images`` steps before ``step``, home excluded."""
         k = self.config.history_images
@@ -591,6 +631,7 @@ class _Agent:
         termination = "max_iterations"
         one_call = self.config.mode == "one-call" and self.space.moves
         for t in range(self.config.max_verdicts):
+            self._pack_shown(t)
             step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
             steps.append(step)
             try:
@@ -661,6 +702,8 @@ class _Agent:
             VLM_UNAVAILABLE,
         ):
             self.on_step(steps[-1])
+        for step in steps:
+            step.pack()
         return _Ending(
             steps=steps,
             trajectory=np.asarray(trajectory),

@@ -24,13 +24,12 @@ import subprocess
 from pathlib import Path
 from typing import Any, Literal, NamedTuple
 
-import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
 from apvlm import __version__
 from apvlm.core.errors import ConfigError
-from apvlm.core.files import check_writable_folder, write_atomic, write_image
+from apvlm.core.files import check_writable_folder, write_atomic
 from apvlm.core.folders import publish_folder, staging_folder
 from apvlm.episode.loop import Episode, Step
 from apvlm.episode.reference import Reference
@@ -482,14 +481,14 @@ def git_revision() -> str | None:
     return out.stdout.strip() or None
 
 
-def _write_png(path: Path, rgb: np.ndarray) -> str:
-    write_image(path, cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    return path.name
-
-
 def _step_record(step: Step, out: Path) -> StepRecord:
-    view = _write_png(out / f"step_{step.index:02d}_view.png", step.observation.rgb)
-    overlay = _write_png(out / f"step_{step.index:02d}_overlay.png", step.overlay) if step.overlay is not None else None
+    view_png, overlay_png = step.png_files()
+    view = f"step_{step.index:02d}_view.png"
+    write_atomic(out / view, view_png)
+    overlay = None
+    if overlay_png is not None:
+        overlay = f"step_{step.index:02d}_overlay.png"
+        write_atomic(out / overlay, overlay_png)
     a, action = step.analysis, step.action
     if action is not None:  # kept exact, as the agent computed them
         gx, gy, gz = (float(c) for c in action.grid_coords)
