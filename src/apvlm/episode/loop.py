@@ -55,7 +55,7 @@ from apvlm.episode.reference import ReferenceView, best_view
 from apvlm.episode.wording import Reask, describe_action_space, fragment
 from apvlm.perception.grid import Grid
 from apvlm.perception.observer import EnhancedObserver
-from apvlm.vlm import CallRecord, Request, VLMClient
+from apvlm.vlm import CallRecord, ImageInput, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import Motion, Observation, World, WorldHalted
@@ -479,6 +479,7 @@ class _Agent:
         self.knowledge = Knowledge()
         self._steps: list[Step] = []  # the episode's steps so far (their views, for history_images)
         self._arrived_by: Action | None = None
+        self._overlay: ImageInput | None = None  # the current step's overlay, once drawn
         self.last_refusal: str | None = None
         self.on_step = on_step
         self.observer = EnhancedObserver(world.markers, self.grid) if self.grid is not None else None
@@ -507,10 +508,11 @@ class _Agent:
         record = self._call(step, request)
         return record.reply_as(AnalyzerReply)
 
-    def _decide(self, step: Step, home: Observation, feedback: str, *, one_call: bool):
-        images = [(step.overlay, "Current view with the grid")]
+    def _decide(self, step: Step, home: ImageInput, feedback: str, *, one_call: bool):
+        assert self._overlay is not None, "the step's overlay is drawn before the policy is asked"
+        images: list[ImageInput | tuple[np.ndarray, str]] = [self._overlay]
         if self.space.home_image and step.index > 0:
-            images.append((home.rgb, "The home view o_0, for reference"))
+            images.append(home)
         images += self._history(step)
         variables = {
             "query": self.query,
@@ -574,7 +576,7 @@ class _Agent:
         self.last_refusal = motion.reason
         return False
 
-    def _act(self, step: Step, home: Observation, first_reply=None) -> None:
+    def _act(self, step: Step, home: ImageInput, first_reply=None) -> None:
         """Ask for an action (unless ``first_reply`` is one) until one is executed or the re-asks run out."""
         feedback = ""
         reask: Reask | None = None  # why the policy was last asked again
@@ -624,6 +626,8 @@ class _Agent:
             self.observer.reset()
         home = self.world.observe()
         obs = home
+        # made once: its hash and encoding go with every policy call after home
+        home_image = ImageInput(home.rgb, "The home view o_0, for reference")
         steps = self._steps = []
         trajectory = [self.world.T_base_cam[:3, 3]]
         best_answer, best_confidence = "", 0.0
@@ -639,7 +643,7 @@ class _Agent:
                 last = t == self.config.max_verdicts - 1
                 if one_call and not last:
                     self._enhance(step)
-                    _record, reply = self._decide(step, home, "", one_call=True)
+                    _record, reply = self._decide(step, home_image, "", one_call=True)
                     verdict = reply
                 else:
                     verdict = self._analyze(step)
@@ -677,7 +681,7 @@ class _Agent:
                 if step.overlay is None:  # drawn only now that the policy will see it
                     self._enhance(step)
                 try:
-                    self._act(step, home, first_reply=getattr(reply, "action", None) if one_call else None)
+                    self._act(step, home_image, first_reply=getattr(reply, "action", None) if one_call else None)
                     if step.motion is not None:
                         trajectory.extend(step.motion.camera_path[1:])
                     if self.on_step is not None:
@@ -702,6 +706,7 @@ class _Agent:
             VLM_UNAVAILABLE,
         ):
             self.on_step(steps[-1])
+        self._overlay = None
         for step in steps:
             step.pack()
         return _Ending(
@@ -728,6 +733,8 @@ class _Agent:
             visited_vertex_ids=self._visited_vertex_ids(),
         )
         step.overlay, step.overlay_source = eo.image, eo.source
+        # made once: the step's re-asks send it again
+        self._overlay = ImageInput(eo.image, "Current view with the grid")
 
     def _visited_vertex_ids(self) -> tuple[int, ...]:
         """The vertices the camera has been at since home, to ring on the overlay.

@@ -31,7 +31,7 @@ from apvlm.vlm.cache import Cache
 from apvlm.vlm.call_record import STORED_REPLY_CHARS, CallRecord, Outcome
 from apvlm.vlm.conversation import Conversation, ImagePart, RawReply, TextPart, Transport, Turn
 from apvlm.vlm.errors import RequestError
-from apvlm.vlm.image import ImageEncoding, encode_image, image_sha256
+from apvlm.vlm.image import ImageEncoding
 from apvlm.vlm.prompt import load_prompt
 from apvlm.vlm.redaction import scrub
 from apvlm.vlm.reply_parser import parse_reply
@@ -194,12 +194,12 @@ class VLMClient:
         hashes = []
         for number, item in enumerate(request.image_inputs, start=1):
             try:
-                hashes.append(image_sha256(item.source))
+                hashes.append(item.sha256())
             except OSError as exc:
                 raise RequestError(f"cannot read image {number}: {exc.strerror}") from None
             caption = item.caption or f"Image {number}."
             parts.append(TextPart(caption))
-            parts.append(ImagePart(encode_image(item.source, self.image), self.image.detail))
+            parts.append(ImagePart(item.encoded(self.image), self.image.detail))
         params = {**self.params, **request.params}
         conversation = (Turn("user", tuple(parts)),)
         return PreparedRequest(request, text, conversation, tuple(hashes), params, schema)

@@ -94,7 +94,7 @@ def image_sha256(source: np.ndarray | Path) -> str:
     digest = hashlib.sha256()
     if isinstance(source, np.ndarray):
         digest.update(repr((source.shape, str(source.dtype))).encode())
-        digest.update(np.ascontiguousarray(source).tobytes())
+        digest.update(np.ascontiguousarray(source).data)  # its buffer: the bytes tobytes() would copy
     else:
         digest.update(Path(source).read_bytes())
     return digest.hexdigest()

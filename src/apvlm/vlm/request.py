@@ -18,6 +18,7 @@ import numpy as np
 from pydantic import BaseModel
 
 from apvlm.vlm.errors import PromptError, RequestError
+from apvlm.vlm.image import EncodedImage, ImageEncoding, encode_image, image_sha256
 from apvlm.vlm.prompt import RESERVED_VARIABLES, Prompt, load_prompt
 from apvlm.vlm.replies import AnalyzerReply
 
@@ -28,6 +29,10 @@ __all__ = ["ImageInput", "Request", "check_params"]
 class ImageInput:
     """One image of a request.
 
+    An input may go with many requests (the home view with every policy call of an episode): its
+    hash and each encoding are made once, when a request first needs them, so its pixels (or its
+    file) must not change once it is made.
+
     Attributes:
         source: An (H, W, 3) uint8 RGB array, or the path of an encoded image file.
         caption: Text put just before the image (e.g. "Current view with the grid").
@@ -35,6 +40,8 @@ class ImageInput:
 
     source: np.ndarray | Path
     caption: str = ""
+    _sha256: str | None = field(default=None, init=False, repr=False)
+    _encodings: dict[ImageEncoding, EncodedImage] = field(default_factory=dict, init=False, repr=False)
 
     def __post_init__(self) -> None:
         src = self.source
@@ -48,6 +55,27 @@ class ImageInput:
             object.__setattr__(self, "source", path)
         else:
             raise RequestError(f"an image is an RGB array or a path, not {type(src).__name__}")
+
+    def sha256(self) -> str:
+        """The image's hash (:func:`~apvlm.vlm.image.image_sha256`), made on first use.
+
+        Raises:
+            OSError: The image file cannot be read.
+        """
+        if self._sha256 is None:
+            object.__setattr__(self, "_sha256", image_sha256(self.source))
+        assert self._sha256 is not None
+        return self._sha256
+
+    def encoded(self, encoding: ImageEncoding) -> EncodedImage:
+        """The image encoded as ``encoding`` says (:func:`~apvlm.vlm.image.encode_image`), made on first use.
+
+        Raises:
+            RequestError: The image cannot be read or encoded.
+        """
+        if encoding not in self._encodings:
+            self._encodings[encoding] = encode_image(self.source, encoding)
+        return self._encodings[encoding]
 
 
 ImageLike = ImageInput | np.ndarray | str | os.PathLike | tuple
