@@ -39,3 +39,24 @@ def test_a_command_adds_its_own_arguments_when_chosen():
     assert {"apvlm.app", "apvlm.vlm"} <= modules
     out, modules = _modules_after(["report", "--help"])
     assert "--reference" in out and "apvlm.app" not in modules
+
+
+def test_help_imports_no_typing_threading_or_signal_beyond_what_python_starts_with():
+    light = ("typing", "threading", "signal", "math")
+    started = subprocess.run(
+        [sys.executable, "-c", f"import json, sys; print(json.dumps([m for m in {light!r} if m in sys.modules]))"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    code = (
+        "import json, sys\n"
+        "from apvlm.cli.main import main\n"
+        "try:\n"
+        "    main(['--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        f"print(json.dumps([m for m in {light!r} if m in sys.modules]), file=sys.stderr)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert set(json.loads(done.stderr.splitlines()[-1])) <= set(json.loads(started.stdout))

@@ -9,20 +9,21 @@ line holding outside text (messages, file names, scene fields) is printed throug
 from __future__ import annotations
 
 import argparse
-import math
 import re
-import signal
 import sys
-import threading
 from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
 
 from apvlm.cli.exit_codes import ExitCode
 from apvlm.cli.terminal_text import printable
 from apvlm.core.errors import ApvlmError, ConfigError, WorldHalted
 
+# typing.TYPE_CHECKING without importing typing (6 ms of `apvlm --help`, which needs nothing of
+# it); math, signal and threading are imported where they are used, after the arguments parse
+TYPE_CHECKING = False
 if TYPE_CHECKING:
+    from typing import Any
+
     from apvlm.app.run import EpisodeRun, RunOptions
     from apvlm.episode.limits import EpisodeLimits
     from apvlm.episode.loop import Episode
@@ -569,6 +570,8 @@ def _positive_number(unit: str) -> Callable[[str], float]:
     """An argparse type: a finite number above 0 of ``unit``; anything else is refused, naming what was typed."""
 
     def parse(text: str) -> float:
+        import math
+
         try:
             value = float(text)
         except ValueError:
@@ -826,6 +829,8 @@ class _Terminated(KeyboardInterrupt):
 
 
 def _on_sigterm(signum: int, frame: object) -> None:
+    import signal
+
     signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second SIGTERM must not cut the clean-up short
     raise _Terminated
 
@@ -833,6 +838,9 @@ def _on_sigterm(signum: int, frame: object) -> None:
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``apvlm`` console script."""
     args = _parser().parse_args(argv)
+    import signal
+    import threading
+
     in_main_thread = threading.current_thread() is threading.main_thread()  # where signals are handled
     previous = signal.signal(signal.SIGTERM, _on_sigterm) if in_main_thread else None
     try:
