@@ -10,6 +10,7 @@ prints nothing: the caller watches the steps through ``on_step``.
 from __future__ import annotations
 
 import contextlib
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -19,7 +20,7 @@ from typing import Any
 
 from apvlm.app.worlds import HardwareOptions, make_real_world, make_world, simulator
 from apvlm.core.errors import ConfigError
-from apvlm.core.memory import release_free_memory
+from apvlm.core.memory import map_large_blocks, release_free_memory
 from apvlm.core.scene import Scene, load_scene
 from apvlm.episode.limits import EpisodeLimits
 from apvlm.episode.loop import AgentConfig, Episode, Step
@@ -40,7 +41,7 @@ from apvlm.world import World
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.real.safety import Confirm
 
-__all__ = ["RunOptions", "EpisodeRun", "client_kwargs", "episode_client", "run_one"]
+__all__ = ["RunOptions", "EpisodeRun", "client_kwargs", "episode_client", "run_one", "release_worlds"]
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,7 @@ def run_one(
         )
     # before the world and any paid call
     check_episode_folder(options.out, overwrite=options.overwrite, owned=options.owned_folder)
+    map_large_blocks()  # an episode's images, freed as it goes, leave the process (about 9 MiB of its peak)
     simulator()  # imported before the SDKs start importing beside it (no two threads importing one module)
     preloading = _preload_clients(options, registry) if client is None else None
     if hardware is None:
@@ -251,6 +253,17 @@ def run_one(
         if close is not None:
             close()
     return EpisodeRun(episode=episode, path=Path(options.out) / EPISODE_FILE, record=record, method=method, scene=scene)
+
+
+def release_worlds() -> None:
+    """Close the simulated worlds' models and renderers the process keeps for its next episode
+    (:mod:`apvlm.world.sim.pool`, about 150 MiB a world) and give their memory back: for a
+    process that runs no more episodes (``apvlm run``, before its episode page)."""
+    if "apvlm.world.sim.pool" in sys.modules:  # no simulated world was built otherwise
+        from apvlm.world.sim.pool import POOL
+
+        POOL.clear()
+        release_free_memory()
 
 
 def _preload_clients(options: RunOptions, registry: Registry) -> threading.Thread | None:

@@ -12,7 +12,10 @@ import ctypes
 import functools
 from collections.abc import Callable
 
-__all__ = ["release_free_memory"]
+__all__ = ["map_large_blocks", "release_free_memory"]
+
+_M_MMAP_THRESHOLD = -3  # glibc's mallopt parameter
+_LARGE_BLOCK = 128 * 1024  # [bytes] glibc's default threshold
 
 
 def release_free_memory() -> None:
@@ -23,9 +26,30 @@ def release_free_memory() -> None:
         trim(0)
 
 
+def map_large_blocks() -> None:
+    """Have ``malloc`` give every block of 128 KiB or more a mapping of its own, unmapped when it
+    is freed (where the C library is glibc; nothing elsewhere).
+
+    glibc does that by default until such a block is freed: it then raises the threshold to the
+    freed block's size, and later blocks up to it (an episode's 0.9 MiB images and their copies)
+    come from the heap, whose freed pages stay in the process. Fixing the threshold returns them.
+    """
+    mallopt = _mallopt()
+    if mallopt is not None:
+        mallopt(_M_MMAP_THRESHOLD, _LARGE_BLOCK)
+
+
 @functools.cache
 def _malloc_trim() -> Callable[[int], int] | None:
     try:
         return ctypes.CDLL(None).malloc_trim  # the C library the process runs with
     except (OSError, AttributeError):  # no such function (musl, macOS) or no C library to open
+        return None
+
+
+@functools.cache
+def _mallopt() -> Callable[[int, int], int] | None:
+    try:
+        return ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
         return None
