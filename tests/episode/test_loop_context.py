@@ -177,8 +177,11 @@ def test_an_episode_keeps_its_steps_images_as_png_files_from_when_no_call_shows_
             truth=world,
             on_step=on_step,
         )
-        # while step t runs, steps t-k .. t-1 keep their pixels for its calls (home stays o_0 in the loop)
-        assert held == [list(range(max(0, t - k), t + 1)) for t in range(5)]
+        # while step t runs, steps t-k .. t-1 keep their pixels for its calls (home stays o_0 in the
+        # loop); the earlier ones are packed once their files, encoded beside the loop, are there
+        assert [set(range(max(0, t - k), t + 1)) <= set(h) for t, h in enumerate(held)] == [True] * 5
+        if k == 0:  # home's files went to the encoder at step 1, three steps before the last
+            assert 0 not in held[-1]
         for step in episode.steps:  # at the end, only the PNG files: pixels for pixels what was sent
             assert step.observation.rgb.size == 0 and step.packed is not None
             view, overlay = step.packed

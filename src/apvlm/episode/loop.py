@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
@@ -289,11 +290,16 @@ class Step:
             return self.packed
         return png_file(self.observation.rgb), None if self.overlay is None else png_file(self.overlay)
 
-    def pack(self) -> None:
+    def pack(self, files: tuple[bytes, bytes | None] | None = None) -> None:
         """Keep the step's images as their PNG files only (:attr:`packed`) and let go of their
-        pixels; for a step no one will show again (PNG is lossless: the files decode to them)."""
+        pixels; for a step no one will show again (PNG is lossless: the files decode to them).
+
+        Args:
+            files: The files, as :meth:`png_files` gave them (encoded beside the loop); None
+                encodes them now.
+        """
         if self.packed is None:
-            self.packed = self.png_files()
+            self.packed = files if files is not None else self.png_files()
             self.observation = dataclasses.replace(self.observation, rgb=_NO_PIXELS)
             if self.overlay is not None:
                 self.overlay = _NO_PIXELS
@@ -480,6 +486,7 @@ class _Agent:
         self._steps: list[Step] = []  # the episode's steps so far (their views, for history_images)
         self._arrived_by: Action | None = None
         self._overlay: ImageInput | None = None  # the current step's overlay, once drawn
+        self._encoding: dict[int, Future[tuple[bytes, bytes | None]]] = {}  # steps' PNG files, by index
         self.last_refusal: str | None = None
         self.on_step = on_step
         self.observer = EnhancedObserver(world.markers, self.grid) if self.grid is not None else None
@@ -524,10 +531,26 @@ class _Agent:
         record = self._call(step, Request("one_call" if one_call else "policy", variables, images, reply_model=model))
         return record, record.reply_as(model)
 
-    def _pack_shown(self, t: int) -> None:
+    def _pack_shown(self, t: int, encoder: ThreadPoolExecutor) -> None:
         """Pack the steps before step ``t`` whose images no call of step ``t`` or later shows:
-        all but the last ``history_images`` after home (:meth:`_history`). o_0 stays in the loop."""
+        all but the last ``history_images`` after home (:meth:`_history`); o_0 stays in the loop.
+        Their PNG files are encoded by ``encoder``, beside the loop (OpenCV lets go of the
+        interpreter while it encodes, 10-15 ms an image here), and a step is packed once its
+        files are there."""
         for step in self._steps[: max(0, t - self.config.history_images)]:
+            if step.packed is None and step.index not in self._encoding:
+                self._encoding[step.index] = encoder.submit(step.png_files)
+        for index, files in list(self._encoding.items()):
+            if files.done():
+                self._steps[index].pack(files.result())
+                del self._encoding[index]
+
+    def _pack_all(self) -> None:
+        """Pack every step, once the files being encoded are there."""
+        for index, files in self._encoding.items():
+            self._steps[index].pack(files.result())
+        self._encoding.clear()
+        for step in self._steps:
             step.pack()
 
     def _history(self, step: Step) -> list[tuple[np.ndarray, str]]:
@@ -622,6 +645,10 @@ class _Agent:
 
     def run(self) -> _Ending:
         """Run the episode from where the camera is (home); what it ended with, unscored."""
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="apvlm-png") as encoder:
+            return self._run(encoder)
+
+    def _run(self, encoder: ThreadPoolExecutor) -> _Ending:
         if self.observer is not None:
             self.observer.reset()
         home = self.world.observe()
@@ -635,7 +662,7 @@ class _Agent:
         termination = "max_iterations"
         one_call = self.config.mode == "one-call" and self.space.moves
         for t in range(self.config.max_verdicts):
-            self._pack_shown(t)
+            self._pack_shown(t, encoder)
             step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
             steps.append(step)
             try:
@@ -707,8 +734,7 @@ class _Agent:
         ):
             self.on_step(steps[-1])
         self._overlay = None
-        for step in steps:
-            step.pack()
+        self._pack_all()
         return _Ending(
             steps=steps,
             trajectory=np.asarray(trajectory),
