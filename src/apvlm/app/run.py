@@ -10,7 +10,6 @@ prints nothing: the caller watches the steps through ``on_step``.
 from __future__ import annotations
 
 import contextlib
-import sys
 import threading
 import time
 from collections.abc import Callable
@@ -41,7 +40,7 @@ from apvlm.world import World
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.real.safety import Confirm
 
-__all__ = ["RunOptions", "EpisodeRun", "client_kwargs", "episode_client", "run_one", "release_worlds"]
+__all__ = ["RunOptions", "EpisodeRun", "client_kwargs", "episode_client", "run_one"]
 
 
 @dataclass(frozen=True)
@@ -253,17 +252,6 @@ def run_one(
         if close is not None:
             close()
     return EpisodeRun(episode=episode, path=Path(options.out) / EPISODE_FILE, record=record, method=method, scene=scene)
-
-
-def release_worlds() -> None:
-    """Close the simulated worlds' models and renderers the process keeps for its next episode
-    (:mod:`apvlm.world.sim.pool`, about 150 MiB a world) and give their memory back: for a
-    process that runs no more episodes (``apvlm run``, before its episode page)."""
-    if "apvlm.world.sim.pool" in sys.modules:  # no simulated world was built otherwise
-        from apvlm.world.sim.pool import POOL
-
-        POOL.clear()
-        release_free_memory()
 
 
 def _preload_clients(options: RunOptions, registry: Registry) -> threading.Thread | None:

@@ -8,6 +8,7 @@ The simulator and the drivers are imported when a world is built, so that readin
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -31,6 +32,7 @@ __all__ = [
     "default_robot",
     "HardwareOptions",
     "make_world",
+    "release_worlds",
     "simulator",
     "make_real_world",
     "parse_arm",
@@ -52,6 +54,18 @@ def simulator() -> type[SimWorld]:
 def make_world(scene: Scene, robot: str, *, seed: int | None = None) -> SimWorld:
     """The simulated world of one trial: ``scene`` on ``robot``, jittered by ``seed`` (None: as written)."""
     return simulator()(scene, robot, seed=seed)
+
+
+def release_worlds() -> None:
+    """Close the simulated worlds' models and renderers the process keeps for its next episode
+    (:mod:`apvlm.world.sim.pool`, about 150 MiB a world) and give their memory back: for a
+    process that runs no more episodes (``apvlm run``, before its episode page)."""
+    if "apvlm.world.sim.pool" in sys.modules:  # no simulated world was built otherwise
+        from apvlm.core.memory import release_free_memory
+        from apvlm.world.sim.pool import POOL
+
+        POOL.clear()
+        release_free_memory()
 
 
 ARM_DRIVERS: tuple[str, ...] = ("franky", "ur")

@@ -184,7 +184,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if hardware is not None and (args.confirm or hardware.safety.dry_run):
         confirm = confirm_prompt(options.out, dry_run=hardware.safety.dry_run)
     run = _run_episode(options, confirm=confirm)
-    from apvlm.app.run import release_worlds
+    from apvlm.app.worlds import release_worlds
 
     release_worlds()  # the episode page needs no world, and would raise the run's peak memory
     _look(run.path.parent, video=args.video, fps=args.video_fps, rerun=args.rerun)

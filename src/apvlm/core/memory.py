@@ -27,12 +27,13 @@ def release_free_memory() -> None:
 
 
 def map_large_blocks() -> None:
-    """Have ``malloc`` give every block of 128 KiB or more a mapping of its own, unmapped when it
-    is freed (where the C library is glibc; nothing elsewhere).
+    """Keep ``malloc``'s mmap threshold at 128 KiB (where the C library is glibc; nothing elsewhere).
 
-    glibc does that by default until such a block is freed: it then raises the threshold to the
-    freed block's size, and later blocks up to it (an episode's 0.9 MiB images and their copies)
-    come from the heap, whose freed pages stay in the process. Fixing the threshold returns them.
+    glibc raises the threshold to the size of each mapped block freed (up to 32 MiB), and with
+    it the heap's trim threshold to twice that: after the first large array is freed, a block
+    the heap cannot hold grows the heap instead of getting a mapping of its own, and freed pages
+    at the heap's top stay in the process until 2 x threshold are free. An episode frees image
+    after image (0.9 MiB each); fixed thresholds give those pages back as they are freed.
     """
     mallopt = _mallopt()
     if mallopt is not None:
