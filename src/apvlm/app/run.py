@@ -19,7 +19,7 @@ from typing import Any
 
 from apvlm.app.worlds import HardwareOptions, make_real_world, make_world, simulator
 from apvlm.core.errors import ConfigError
-from apvlm.core.memory import release_free_memory
+from apvlm.core.memory import map_large_blocks, release_free_memory
 from apvlm.core.scene import Scene, load_scene
 from apvlm.episode.limits import EpisodeLimits
 from apvlm.episode.loop import AgentConfig, Episode, Step
@@ -194,6 +194,7 @@ def run_one(
         )
     # before the world and any paid call
     check_episode_folder(options.out, overwrite=options.overwrite, owned=options.owned_folder)
+    map_large_blocks()  # an episode's images, freed as it goes, leave the process (about 9 MiB of its peak)
     simulator()  # imported before the SDKs start importing beside it (no two threads importing one module)
     preloading = _preload_clients(options, registry) if client is None else None
     if hardware is None:

@@ -29,13 +29,16 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable, Mapping
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Literal, get_args
 
+import cv2
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
 from apvlm.core.errors import ApvlmError, ConfigError
+from apvlm.core.files import image_bytes
 from apvlm.core.geometry import as_xyz
 from apvlm.episode.actions import (
     Action,
@@ -53,7 +56,7 @@ from apvlm.episode.reference import ReferenceView, best_view
 from apvlm.episode.wording import Reask, describe_action_space, fragment
 from apvlm.perception.grid import Grid
 from apvlm.perception.observer import EnhancedObserver
-from apvlm.vlm import CallRecord, Request, VLMClient
+from apvlm.vlm import CallRecord, ImageInput, Request, VLMClient
 from apvlm.vlm.replies import AnalyzerReply, one_call_reply_model, policy_reply_model
 from apvlm.world.ground_truth import GroundTruth
 from apvlm.world.protocol import Motion, Observation, World, WorldHalted
@@ -234,15 +237,29 @@ def _adapter(cls: type) -> TypeAdapter[Any]:
     return adapter
 
 
+_NO_PIXELS = np.empty((0, 0, 3), np.uint8)
+_NO_PIXELS.flags.writeable = False
+
+
+def png_file(rgb: np.ndarray) -> bytes:
+    """The PNG file of an (H, W, 3) uint8 RGB image, as an episode folder holds it."""
+    return image_bytes(cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), ".png")
+
+
 @dataclass
 class Step:
     """One iteration of an episode.
 
+    A finished step's images are kept as the PNG files its episode folder will hold
+    (:meth:`pack`): a raw view and an overlay are 0.9 MiB each at 640 x 480, their PNGs tens
+    of kB, and an episode keeps every step until it is written.
+
     Attributes:
         index: Iteration number, 0 at home.
         T_base_cam: (4, 4) camera pose when the view was taken.
-        observation: The raw view.
-        overlay: The Enhanced Observation shown to the policy (None when not needed).
+        observation: The raw view; once packed, its ``rgb`` is an empty (0, 0, 3) array.
+        overlay: The Enhanced Observation shown to the policy (None when not needed); once
+            packed, an empty (0, 0, 3) array.
         overlay_source: Where the grid's pose came from (markers, fallback, kinematics).
         calls: The VLM calls of the iteration, in order.
         analysis: The analyzer's parsed verdict, or None.
@@ -250,6 +267,7 @@ class Step:
         action: The executed action, or None.
         motion: The executed motion (its camera path, length and duration), or None.
         outcome: What the iteration ended with (``answered``, ``moved``, ``no_action: ...``, ...).
+        packed: ``(view, overlay or None)`` PNG files of a packed step, else None.
     """
 
     index: int
@@ -263,6 +281,28 @@ class Step:
     action: Action | None = None
     motion: Motion | None = None
     outcome: str = ""
+    packed: tuple[bytes, bytes | None] | None = field(default=None, repr=False)
+
+    def png_files(self) -> tuple[bytes, bytes | None]:
+        """The step's view and overlay (None when it has none) as PNG files (:func:`png_file`):
+        a packed step's kept ones, else encoded now."""
+        if self.packed is not None:
+            return self.packed
+        return png_file(self.observation.rgb), None if self.overlay is None else png_file(self.overlay)
+
+    def pack(self, files: tuple[bytes, bytes | None] | None = None) -> None:
+        """Keep the step's images as their PNG files only (:attr:`packed`) and let go of their
+        pixels; for a step no one will show again (PNG is lossless: the files decode to them).
+
+        Args:
+            files: The files, as :meth:`png_files` gave them (encoded beside the loop); None
+                encodes them now.
+        """
+        if self.packed is None:
+            self.packed = files if files is not None else self.png_files()
+            self.observation = dataclasses.replace(self.observation, rgb=_NO_PIXELS)
+            if self.overlay is not None:
+                self.overlay = _NO_PIXELS
 
     def try_motion(self, action: Action, motion: Motion, *, description: str | None = None) -> bool:
         """Note what became of moving by ``action`` (the attempt's line reads ``description``,
@@ -445,6 +485,8 @@ class _Agent:
         self.knowledge = Knowledge()
         self._steps: list[Step] = []  # the episode's steps so far (their views, for history_images)
         self._arrived_by: Action | None = None
+        self._overlay: ImageInput | None = None  # the current step's overlay, once drawn
+        self._encoding: dict[int, Future[tuple[bytes, bytes | None]]] = {}  # steps' PNG files, by index
         self.last_refusal: str | None = None
         self.on_step = on_step
         self.observer = EnhancedObserver(world.markers, self.grid) if self.grid is not None else None
@@ -473,10 +515,11 @@ class _Agent:
         record = self._call(step, request)
         return record.reply_as(AnalyzerReply)
 
-    def _decide(self, step: Step, home: Observation, feedback: str, *, one_call: bool):
-        images = [(step.overlay, "Current view with the grid")]
+    def _decide(self, step: Step, home: ImageInput, feedback: str, *, one_call: bool):
+        assert self._overlay is not None, "the step's overlay is drawn before the policy is asked"
+        images: list[ImageInput | tuple[np.ndarray, str]] = [self._overlay]
         if self.space.home_image and step.index > 0:
-            images.append((home.rgb, "The home view o_0, for reference"))
+            images.append(home)
         images += self._history(step)
         variables = {
             "query": self.query,
@@ -487,6 +530,28 @@ class _Agent:
         model = self.one_call_model if one_call else self.policy_model
         record = self._call(step, Request("one_call" if one_call else "policy", variables, images, reply_model=model))
         return record, record.reply_as(model)
+
+    def _pack_shown(self, t: int, encoder: ThreadPoolExecutor) -> None:
+        """Pack the steps before step ``t`` whose images no call of step ``t`` or later shows:
+        all but the last ``history_images`` after home (:meth:`_history`); o_0 stays in the loop.
+        Their PNG files are encoded by ``encoder``, beside the loop (OpenCV lets go of the
+        interpreter while it encodes, 10-15 ms an image here), and a step is packed once its
+        files are there."""
+        for step in self._steps[: max(0, t - self.config.history_images)]:
+            if step.packed is None and step.index not in self._encoding:
+                self._encoding[step.index] = encoder.submit(step.png_files)
+        for index, files in list(self._encoding.items()):
+            if files.done():
+                self._steps[index].pack(files.result())
+                del self._encoding[index]
+
+    def _pack_all(self) -> None:
+        """Pack every step, once the files being encoded are there."""
+        for index, files in self._encoding.items():
+            self._steps[index].pack(files.result())
+        self._encoding.clear()
+        for step in self._steps:
+            step.pack()
 
     def _history(self, step: Step) -> list[tuple[np.ndarray, str]]:
         """The raw views of the last ``history_images`` steps before ``step``, home excluded."""
@@ -534,7 +599,7 @@ class _Agent:
         self.last_refusal = motion.reason
         return False
 
-    def _act(self, step: Step, home: Observation, first_reply=None) -> None:
+    def _act(self, step: Step, home: ImageInput, first_reply=None) -> None:
         """Ask for an action (unless ``first_reply`` is one) until one is executed or the re-asks run out."""
         feedback = ""
         reask: Reask | None = None  # why the policy was last asked again
@@ -580,10 +645,16 @@ class _Agent:
 
     def run(self) -> _Ending:
         """Run the episode from where the camera is (home); what it ended with, unscored."""
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="apvlm-png") as encoder:
+            return self._run(encoder)
+
+    def _run(self, encoder: ThreadPoolExecutor) -> _Ending:
         if self.observer is not None:
             self.observer.reset()
         home = self.world.observe()
         obs = home
+        # made once: its hash and encoding go with every policy call after home
+        home_image = ImageInput(home.rgb, "The home view o_0, for reference")
         steps = self._steps = []
         trajectory = [self.world.T_base_cam[:3, 3]]
         best_answer, best_confidence = "", 0.0
@@ -591,6 +662,7 @@ class _Agent:
         termination = "max_iterations"
         one_call = self.config.mode == "one-call" and self.space.moves
         for t in range(self.config.max_verdicts):
+            self._pack_shown(t, encoder)
             step = Step(index=t, T_base_cam=obs.T_base_cam, observation=obs)
             steps.append(step)
             try:
@@ -598,7 +670,7 @@ class _Agent:
                 last = t == self.config.max_verdicts - 1
                 if one_call and not last:
                     self._enhance(step)
-                    _record, reply = self._decide(step, home, "", one_call=True)
+                    _record, reply = self._decide(step, home_image, "", one_call=True)
                     verdict = reply
                 else:
                     verdict = self._analyze(step)
@@ -636,7 +708,7 @@ class _Agent:
                 if step.overlay is None:  # drawn only now that the policy will see it
                     self._enhance(step)
                 try:
-                    self._act(step, home, first_reply=getattr(reply, "action", None) if one_call else None)
+                    self._act(step, home_image, first_reply=getattr(reply, "action", None) if one_call else None)
                     if step.motion is not None:
                         trajectory.extend(step.motion.camera_path[1:])
                     if self.on_step is not None:
@@ -661,6 +733,8 @@ class _Agent:
             VLM_UNAVAILABLE,
         ):
             self.on_step(steps[-1])
+        self._overlay = None
+        self._pack_all()
         return _Ending(
             steps=steps,
             trajectory=np.asarray(trajectory),
@@ -685,6 +759,8 @@ class _Agent:
             visited_vertex_ids=self._visited_vertex_ids(),
         )
         step.overlay, step.overlay_source = eo.image, eo.source
+        # made once: the step's re-asks send it again
+        self._overlay = ImageInput(eo.image, "Current view with the grid")
 
     def _visited_vertex_ids(self) -> tuple[int, ...]:
         """The vertices the camera has been at since home, to ring on the overlay.
