@@ -75,7 +75,8 @@ def test_one_depth_image_frees_the_visible_table_and_marks_the_wall(far_wall):
     table = np.array([[x, y, 0.5 * vs] for x in (-0.2, -0.1, 0.0, 0.15) for y in (0.2, 0.3, 0.38)])
     assert far_wall.bounds.contains(obs.T_base_cam[:3, 3]) and np.all(planner.map.state_at(table) == FREE)
     wall_y = BALL_XY[1] + 0.05
-    wall_top = np.array([[x, wall_y, 0.25 + 0.25 * vs] for x in (0.0, 0.05, 0.1)])  # the cell the top is in
+    # the wall's top layer of cells (its top face is at 0.25 m, a cell boundary: the cells above are free)
+    wall_top = np.array([[x, wall_y, 0.25 - 0.25 * vs] for x in (0.0, 0.05, 0.1)])
     assert np.all(planner.map.state_at(wall_top) == OCCUPIED)
     ball_top = np.array([[BALL_XY[0], BALL_XY[1], 2 * 0.0214 - 0.25 * vs]])
     assert planner.map.state_at(ball_top)[0] == OCCUPIED

@@ -33,6 +33,17 @@ def pose_error(T_a: np.ndarray, T_b: np.ndarray) -> tuple[float, float]:
     return float(np.linalg.norm(T_a[:3, 3] - T_b[:3, 3])), float(np.rad2deg(rotation_angle(T_a[:3, :3], T_b[:3, :3])))
 
 
+def card_mask(world: SimWorld, T_base_cam: np.ndarray, marker_id: int) -> np.ndarray:
+    """(H, W) bool: the pixels of marker ``marker_id``'s card (projected with the true pose)."""
+    h = 0.5 * card_size(world.markers)
+    square = np.array([[-h, -h, 0], [h, -h, 0], [h, h, 0], [-h, h, 0]])
+    T = world.markers.by_id(marker_id).T_base_marker
+    uv, _, _ = project_points(square @ T[:3, :3].T + T[:3, 3], T_base_cam, world.intrinsics)
+    mask = np.zeros((world.intrinsics.height, world.intrinsics.width), dtype=np.uint8)
+    cv2.fillConvexPoly(mask, np.round(uv).astype(np.int32), 1)
+    return mask.astype(bool)
+
+
 def mask_markers(rgb: np.ndarray, world: SimWorld, T_base_cam: np.ndarray, keep: set[int]) -> np.ndarray:
     """Paint every marker card except ``keep`` in the table colour (projected with the true pose)."""
     out = rgb.copy()
