@@ -113,22 +113,22 @@ class OraclePolicy:
             turns = (action.rot_x_deg != 0) + (action.rot_y_deg != 0)
             ranked.append((round(distance, 6), turns, action))
         ranked.sort(key=lambda r: r[:2])  # stable: ties keep the candidates' order, as the full ranking does
-        pixels = {}
+        looked: list[tuple[int, Action]] = []  # (pixels, action), nearest first
         checks = 0
         for *_, action in ranked:  # the views that suffice, nearest first
-            pixels[id(action)] = self._lookahead(action.camera_pose())
-            if pixels[id(action)] >= need:
+            pixels = self._lookahead(action.camera_pose())
+            looked.append((pixels, action))
+            if pixels >= need:
                 if self.world.check_camera(action.camera_pose()).ok:
-                    return self._choice(action, pixels[id(action)])
+                    return self._choice(action, pixels)
                 checks += 1
                 if checks == _MAX_PLAN_CHECKS:
                     return Choice(None, "oracle: no reachable unvisited candidate")
         # no view that suffices is reachable: the best of the rest, by their pixels
-        rest = [r for r in ranked if pixels[id(r[2])] < need]
-        rest.sort(key=lambda r: -pixels[id(r[2])])  # stable: nearest, then fewest rotations, among equals
-        for *_, action in rest[: _MAX_PLAN_CHECKS - checks]:
+        rest = sorted((r for r in looked if r[0] < need), key=lambda r: -r[0])  # stable: nearest first among equals
+        for pixels, action in rest[: _MAX_PLAN_CHECKS - checks]:
             if self.world.check_camera(action.camera_pose()).ok:
-                return self._choice(action, pixels[id(action)])
+                return self._choice(action, pixels)
         return Choice(None, "oracle: no reachable unvisited candidate")
 
     def _choice(self, action: Action, pixels: int) -> Choice:
