@@ -7,16 +7,18 @@ subprocess bound to a loopback address of its own; nothing leaves loopback.
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import os
 import random
+import signal
 import socket
 import struct
 import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +83,19 @@ def _wait_for(log: Path, line: str, process: subprocess.Popen, *, timeout: float
         if time.monotonic() > deadline:
             pytest.fail(f"franky-sim did not start within {timeout} s: {log.read_text()[-2000:]}")
         time.sleep(0.05)
+
+
+@pytest.fixture
+def press_ctrl_c() -> Iterator[Callable[[], None]]:
+    """What Ctrl-C does to this process, callable from any thread (``_thread.interrupt_main``).
+
+    For the test's duration SIGINT raises KeyboardInterrupt, as in a terminal's foreground job: a
+    non-interactive shell starts a background job with SIGINT ignored, Python then leaves it
+    ignored, and ``interrupt_main`` does nothing at all.
+    """
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    yield _thread.interrupt_main
+    signal.signal(signal.SIGINT, previous)
 
 
 @pytest.fixture

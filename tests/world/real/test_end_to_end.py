@@ -1,6 +1,5 @@
 """A whole episode on a real driver: franky against franky-sim (an FR3), with the twin camera."""
 
-import _thread
 import threading
 import time
 
@@ -104,7 +103,7 @@ def test_a_dry_run_episode_never_moves_the_arm(franky_sim, tmp_path, capsys):
         arm.close()
 
 
-def test_ctrl_c_stops_franky_at_once(franky_sim):
+def test_ctrl_c_stops_franky_at_once(franky_sim, press_ctrl_c):
     slow = Safety(speed=0.05)
     options = HardwareOptions(arm=f"franky:{franky_sim}", safety=slow, realtime="ignore")
     with make_real_world(load_scene("mug_inclined"), "fr3", options) as world:
@@ -118,7 +117,7 @@ def test_ctrl_c_stops_franky_at_once(franky_sim):
             deadline = time.monotonic() + 30
             while time.monotonic() < deadline and np.abs(arm.joint_positions() - start).max() < 0.02:
                 time.sleep(0.01)
-            _thread.interrupt_main()
+            press_ctrl_c()
 
         presser = threading.Thread(target=press_ctrl_c_once_moving)
         presser.start()

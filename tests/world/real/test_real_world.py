@@ -1,4 +1,3 @@
-import _thread
 import threading
 import time
 
@@ -143,14 +142,14 @@ def test_a_fault_while_moving_halts_the_world(scene):
 
 
 @pytest.mark.parametrize("command_delay_s", [0.0, 0.3], ids=["moving", "before the motion starts"])
-def test_ctrl_c_while_moving_stops_the_arm_at_once(scene, command_delay_s):
+def test_ctrl_c_while_moving_stops_the_arm_at_once(scene, command_delay_s, press_ctrl_c):
     w = real_world(scene, seconds_per_waypoint=0.5, command_delay_s=command_delay_s)
     try:
         target = _targets()["reachable"]
 
         def press_ctrl_c_once_following():
             wait_until(lambda: w.arm.followed, timeout=60)
-            _thread.interrupt_main()
+            press_ctrl_c()
 
         presser = threading.Thread(target=press_ctrl_c_once_following)
         presser.start()
