@@ -26,6 +26,7 @@ from apvlm.core.geometry import euler_xyz_to_matrix, make_transform, matrix_to_q
 from apvlm.core.scene_rules import TABLE_X, TABLE_Y
 from apvlm.perception.camera import opencv_to_mujoco
 from apvlm.perception.marker_layout import MarkerLayout, card_size, marker_image
+from apvlm.world.sim.link_meshes import simplify_far_links
 from apvlm.world.sim.placement import PlacedObject, Placement
 from apvlm.world.sim.robots import CameraConfig, RobotSpec
 from apvlm.world.sim.textures import cloth, wood_grain
@@ -331,6 +332,7 @@ def build_model(
     """
     spec = robot_spec_file(robot_mjcf, robot)
     given = user_statistics(spec)
+    simplify_far_links(spec, robot_mjcf, robot)
     spec.modelname = f"apvlm_{robot.name}"
     spec.visual.global_.offwidth = max(camera.width * camera.supersample, 640)
     spec.visual.global_.offheight = max(camera.height * camera.supersample, 480)

@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import importlib.metadata
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -103,10 +104,12 @@ def _asset_files(spec: mujoco.MjSpec, robot_mjcf: Path) -> list[Path]:
 
 def cache_key(kind: str, spec: mujoco.MjSpec, robot_mjcf: Path) -> str:
     """The file name of a model: its kind (:func:`~apvlm.world.sim.pool.model_kind`: scene,
-    robot, MJCF, camera, markers), the MuJoCo version, apvlm's model-building code and the files
+    robot, MJCF, camera, markers), the versions of MuJoCo and of the mesh simplifier
+    (:mod:`~apvlm.world.sim.link_meshes`), apvlm's model-building code and the files
     the robot's model is read from (path, size, modification time each)."""
     h = hashlib.sha256()
-    for part in (kind, mujoco.__version__, _code_stamp(), *(_stamp(f) for f in _asset_files(spec, robot_mjcf))):
+    versions = (mujoco.__version__, importlib.metadata.version("fast-simplification"), _code_stamp())
+    for part in (kind, *versions, *(_stamp(f) for f in _asset_files(spec, robot_mjcf))):
         h.update(part.encode() + b"\0")
     return h.hexdigest()[:32]
 
