@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import _thread
 import contextlib
+import ctypes
 import os
 import random
 import signal
@@ -61,6 +62,7 @@ def franky_sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
             stdout=out,
             stderr=subprocess.STDOUT,
             env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            preexec_fn=_end_with_parent if sys.platform == "linux" else None,
         )
     try:
         _wait_for(log, f"using '{host}'", process, timeout=60.0)
@@ -72,6 +74,12 @@ def franky_sim(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+def _end_with_parent() -> None:
+    """In the server's process before it starts: SIGTERM when the test session's process ends, so
+    that a killed pytest leaves no simulator spinning its 1 kHz loop (Linux's PR_SET_PDEATHSIG)."""
+    ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # 1: PR_SET_PDEATHSIG
 
 
 def _wait_for(log: Path, line: str, process: subprocess.Popen, *, timeout: float) -> None:
