@@ -1,9 +1,10 @@
 """Compiled models kept on disk, so that a process's first world of a kind loads its model
 instead of compiling it.
 
-Compiling a world's model (:func:`~apvlm.world.sim.builder.build_model`) takes 1.5-2 s on a
-2-core machine, most of it the robot's meshes (67 of them, about 400k vertices on the Panda), and
-frees about 70 MiB of scratch; loading the same model from MuJoCo's binary format (MJB) takes
+Compiling a world's model (:func:`~apvlm.world.sim.builder.build_model`) takes 2-3 s on a
+2-core machine, most of it the robot's meshes (67 of them on the Panda) and, once per process,
+simplifying its far links' (:mod:`~apvlm.world.sim.link_meshes`), and frees about 70 MiB of
+scratch; loading the same model from MuJoCo's binary format (MJB) takes
 0.15-0.25 s. A model is saved under a key naming everything it is compiled from but the trial's
 jitter (:func:`cache_key`); a world that loads it moves the objects to its own placement
 (:func:`~apvlm.world.sim.builder.place_objects`, as the in-process pool does), and its model is
