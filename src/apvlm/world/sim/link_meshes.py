@@ -52,11 +52,13 @@ def simplify_far_links(spec: mujoco.MjSpec, robot_mjcf: Path, robot: RobotSpec) 
     simplified vertices and faces (computed once per process and robot file)."""
     key = (str(robot_mjcf), robot.flange_body, robot.meshdir)
     if key not in _SIMPLIFIED:
+        flange = spec.body(robot.flange_body)
+        near = {robot.flange_body, *(b.name for b in flange.find_all(mujoco.mjtObj.mjOBJ_BODY))}
         if spec.compiler.inertiafromgeom == mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_TRUE:
-            weighed = frozenset(b.name for b in spec.bodies)
+            near.update(b.name for b in spec.bodies)
         else:
-            weighed = frozenset(b.name for b in spec.bodies if not b.explicitinertial)
-        _SIMPLIFIED[key] = _simplified(spec.copy().compile(), robot.flange_body, weighed)
+            near.update(b.name for b in spec.bodies if not b.explicitinertial)
+        _SIMPLIFIED[key] = _simplified(spec.copy().compile(), frozenset(near))
     for name, (vertices, faces) in _SIMPLIFIED[key].items():
         mesh = spec.mesh(name)
         mesh.file = ""
@@ -64,18 +66,15 @@ def simplify_far_links(spec: mujoco.MjSpec, robot_mjcf: Path, robot: RobotSpec) 
         mesh.userface = faces.ravel().tolist()
 
 
-def _simplified(
-    model: mujoco.MjModel, flange_body: str, weighed: frozenset[str]
-) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The far visual meshes of ``model`` (the robot alone, compiled) simplified, but those of the
-    bodies whose mass and inertia the compiler takes from their geoms (``weighed``)."""
-    flange = model.body(flange_body).id
-    far: dict[int, bool] = {}  # mesh id: only far visual geoms use it
+def _simplified(model: mujoco.MjModel, kept: frozenset[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The visual meshes of ``model`` (the robot alone, compiled) simplified, but those a body of
+    ``kept`` also uses (the flange's bodies, and those whose mass the compiler takes from their
+    geoms)."""
+    far: dict[int, bool] = {}  # mesh id: only visual geoms of far bodies use it
     for g in range(model.ngeom):
         if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
             continue
-        body = int(model.geom_bodyid[g])
-        near = _descends(model, body, flange) or model.body(body).name in weighed
+        near = model.body(int(model.geom_bodyid[g])).name in kept
         collides = bool(model.geom_contype[g] or model.geom_conaffinity[g])
         mesh = int(model.geom_dataid[g])
         far[mesh] = far.get(mesh, True) and not (near or collides)
@@ -87,14 +86,6 @@ def _simplified(
         if simplified is not None:
             out[model.mesh(mesh).name] = simplified
     return out
-
-
-def _descends(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
-    while body > 0:
-        if body == ancestor:
-            return True
-        body = int(model.body_parentid[body])
-    return False
 
 
 def _as_in_file(model: mujoco.MjModel, mesh: int) -> bool:
