@@ -1,6 +1,8 @@
 """The far links' visual meshes are simplified; what the camera rides on, what collides and what
 weighs by its meshes is left as it is, and every simplified mesh stays where its link is."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -64,3 +66,45 @@ def _under(model: mujoco.MjModel, body: int, ancestor: int) -> bool:
     while body > 0 and body != ancestor:
         body = int(model.body_parentid[body])
     return body == ancestor
+
+
+def _two_links(tmp_path, *, scale: float):
+    """An MJCF file of a far link and a flange link, each drawn with a 5120-triangle ball of 10
+    cm (the far one scaled by ``scale``), each weighing by its own inertial, not by its mesh."""
+    ball = mujoco.MjSpec().add_mesh()
+    ball.make_sphere(subdivision=4)
+    vertex = " ".join(f"{0.05 * x:.6f}" for x in ball.uservert)
+    face = " ".join(str(i) for i in ball.userface)
+    inertial = '<inertial pos="0 0 0" mass="1" diaginertia="0.001 0.001 0.001"/>'
+    geom = '<geom type="mesh" mesh="{}" contype="0" conaffinity="0"/>'
+    path = tmp_path / "two_links.xml"
+    path.write_text(
+        f"""<mujoco>
+  <asset>
+    <mesh name="far_mesh" vertex="{vertex}" face="{face}" scale="{scale} {scale} {scale}"/>
+    <mesh name="near_mesh" vertex="{vertex}" face="{face}"/>
+  </asset>
+  <worldbody>
+    <body name="far">{inertial}{geom.format("far_mesh")}
+      <body name="flange" pos="0 0 0.5">{inertial}{geom.format("near_mesh")}</body>
+    </body>
+  </worldbody>
+</mujoco>"""
+    )
+    return path
+
+
+@pytest.mark.parametrize("scale", [1.0, 2.0])
+def test_only_a_far_mesh_its_file_gives_as_it_is_is_simplified(tmp_path, scale):
+    """A scaled mesh's vertices cannot be given back in its file's frame: it is drawn whole."""
+    robot = dataclasses.replace(ROBOTS["panda"], flange_body="flange")
+    path = _two_links(tmp_path, scale=scale)
+    spec = mujoco.MjSpec.from_file(str(path))
+    simplify_far_links(spec, path, robot)
+    model = spec.compile()
+    faces = {name: int(model.mesh(name).facenum[0]) for name in ("far_mesh", "near_mesh")}
+    assert faces["near_mesh"] == 5120
+    if scale == 1.0:
+        assert faces["far_mesh"] <= 1.1 * KEEP_FRACTION * 5120
+    else:
+        assert faces["far_mesh"] == 5120

@@ -58,7 +58,8 @@ def simplify_far_links(spec: mujoco.MjSpec, robot_mjcf: Path, robot: RobotSpec) 
             near.update(b.name for b in spec.bodies)
         else:
             near.update(b.name for b in spec.bodies if not b.explicitinertial)
-        _SIMPLIFIED[key] = _simplified(spec.copy().compile(), frozenset(near))
+        as_in_file = frozenset(m.name for m in spec.meshes if m.name and _as_in_file(m))
+        _SIMPLIFIED[key] = _simplified(spec.copy().compile(), frozenset(near), as_in_file)
     for name, (vertices, faces) in _SIMPLIFIED[key].items():
         mesh = spec.mesh(name)
         mesh.file = ""
@@ -66,10 +67,12 @@ def simplify_far_links(spec: mujoco.MjSpec, robot_mjcf: Path, robot: RobotSpec) 
         mesh.userface = faces.ravel().tolist()
 
 
-def _simplified(model: mujoco.MjModel, kept: frozenset[str]) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """The visual meshes of ``model`` (the robot alone, compiled) simplified, but those a body of
-    ``kept`` also uses (the flange's bodies, and those whose mass the compiler takes from their
-    geoms)."""
+def _simplified(
+    model: mujoco.MjModel, kept: frozenset[str], as_in_file: frozenset[str]
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The visual meshes of ``model`` (the robot alone, compiled) named in ``as_in_file``
+    simplified, but those a body of ``kept`` also uses (the flange's bodies, and those whose mass
+    the compiler takes from their geoms)."""
     far: dict[int, bool] = {}  # mesh id: only visual geoms of far bodies use it
     for g in range(model.ngeom):
         if model.geom_type[g] != mujoco.mjtGeom.mjGEOM_MESH:
@@ -80,7 +83,7 @@ def _simplified(model: mujoco.MjModel, kept: frozenset[str]) -> dict[str, tuple[
         far[mesh] = far.get(mesh, True) and not (near or collides)
     out = {}
     for mesh, only_far in far.items():
-        if not only_far or model.mesh_facenum[mesh] < MIN_FACES or not _as_in_file(model, mesh):
+        if not only_far or model.mesh_facenum[mesh] < MIN_FACES or model.mesh(mesh).name not in as_in_file:
             continue
         simplified = _simplify(model, mesh)
         if simplified is not None:
@@ -88,9 +91,12 @@ def _simplified(model: mujoco.MjModel, kept: frozenset[str]) -> dict[str, tuple[
     return out
 
 
-def _as_in_file(model: mujoco.MjModel, mesh: int) -> bool:
-    """Whether the mesh's file vertices were taken unscaled (its vertices can be given back as such)."""
-    return bool(np.allclose(model.mesh_scale[mesh], 1.0))
+def _as_in_file(mesh: mujoco.MjsMesh) -> bool:
+    """Whether the mesh's file vertices are taken as they are (no scale, no reference frame), so
+    that its simplified vertices can be given back in the file's frame."""
+    return bool(
+        np.allclose(mesh.scale, 1.0) and np.allclose(mesh.refpos, 0.0) and np.allclose(mesh.refquat, [1, 0, 0, 0])
+    )
 
 
 def _simplify(model: mujoco.MjModel, mesh: int) -> tuple[np.ndarray, np.ndarray] | None:
@@ -106,17 +112,19 @@ def _simplify(model: mujoco.MjModel, mesh: int) -> tuple[np.ndarray, np.ndarray]
     vertices = model.mesh_vert[v0 : v0 + nv].astype(np.float64)
     grid = np.round(vertices / _WELD_M).astype(np.int64)
     grid -= grid.min(0)
-    span = int(grid.max()) + 1  # below 2**21 for a mesh under 2 m: one int64 key per vertex
+    span = int(grid.max()) + 1
+    if span >= 2**21:  # a mesh over 2 m: its welded keys would not fit in an int64
+        return None
     _, first, index = np.unique((grid[:, 0] * span + grid[:, 1]) * span + grid[:, 2], True, True)
     faces = index[model.mesh_face[f0 : f0 + nf]].astype(np.int32)
-    points, kept = fast_simplification.simplify(
+    points, simple = fast_simplification.simplify(
         vertices[first], faces, target_reduction=1.0 - KEEP_FRACTION, agg=_AGGRESSION
     )
-    used, kept = np.unique(kept, return_inverse=True)  # the vertices a face still uses, renumbered
-    points, kept = points[used], kept.reshape(-1, 3)
+    used, simple = np.unique(simple, return_inverse=True)  # the vertices a face still uses, renumbered
+    points, simple = points[used], simple.reshape(-1, 3)
     R = np.empty(9)
     mujoco.mju_quat2Mat(R, model.mesh_quat[mesh])
     points, vertices = (p @ R.reshape(3, 3).T + model.mesh_pos[mesh] for p in (points, vertices))
     if np.abs(np.r_[points.min(0) - vertices.min(0), points.max(0) - vertices.max(0)]).max() > TOLERANCE_M:
         return None
-    return points, kept
+    return points, simple
