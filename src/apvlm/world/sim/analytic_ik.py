@@ -68,6 +68,11 @@ def _cross(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     )
 
 
+def _skew(axis: np.ndarray) -> np.ndarray:
+    """The cross-product matrix (3, 3) of ``axis`` (3,): ``_skew(a) @ v == a x v``."""
+    return np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+
+
 def _rotate(axis: np.ndarray, v: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """``v`` (..., 3) turned by ``angle`` (...) [rad] about the unit ``axis`` (3,) or (..., 3) (Rodrigues)."""
     c, s = np.cos(angle)[..., None], np.sin(angle)[..., None]
@@ -78,7 +83,7 @@ def _rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """(..., 3, 3) rotations by ``angle`` (...) [rad] about the unit ``axis`` (3,) or (..., 3)."""
     c, s = np.cos(angle), np.sin(angle)
     if np.ndim(axis) == 1:  # one axis for all: R = I + s K + (1 - c) K^2, K its cross-product matrix
-        K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+        K = _skew(axis)
         return np.eye(3) + s[..., None, None] * K + (1.0 - c)[..., None, None] * (K @ K)
     x, y, z = axis[..., 0], axis[..., 1], axis[..., 2]
     C = 1.0 - c
@@ -93,7 +98,7 @@ def _then(R: np.ndarray, axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
     """``R @ Rot(axis, angle)`` for rotations ``R`` (N, 3, 3) and one unit ``axis`` (3,), as
     ``R + s R K + (1 - c) R K^2`` (K: the axis' cross-product matrix): two products with a
     constant 3x3 matrix instead of a batch of 3x3 products."""
-    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    K = _skew(axis)
     flat = np.ascontiguousarray(R).reshape(-1, 3)
     s, c = np.sin(angle)[:, None, None], 1.0 - np.cos(angle)[:, None, None]
     return R + s * (flat @ K).reshape(R.shape) + c * (flat @ (K @ K)).reshape(R.shape)
@@ -163,7 +168,7 @@ class Chain:
         t = np.zeros((len(q), 3))
         for axis, point, angle in zip(self.axes, self.points, q.T, strict=True):
             # about the axis through ``point``: t += R (point - Rot point), Rot = I + s K + (1 - c) K^2
-            K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+            K = _skew(axis)
             s, c = np.sin(angle)[:, None], 1.0 - np.cos(angle)[:, None]
             t = t - s * (R @ (K @ point)) - c * (R @ (K @ K @ point))
             R = _then(R, axis, angle)
